@@ -1,0 +1,249 @@
+"""The composition root: run every component in one TaskGroup and shut it down in stages.
+
+:func:`build_plugins` builds drivers and behaviours from config; :class:`App` runs them with the
+vehicle link, output stage and control loop.
+
+Start order: vehicle link and output stage (so neutral can always be sent) → sensor drivers
+(each signals readiness) → control loop, only once every driver is ready. Shutdown order on
+SIGINT/SIGTERM, a crash, or the mission finishing: **output to neutral and disarm first**, then the
+control loop, then drivers, then the vehicle link, then logs — each stage bounded by its timeout
+from ``[app.shutdown]``, so a stuck component can delay the exit but never the neutral command.
+
+Constructors here and in every component do no I/O; everything happens in :meth:`App.run`.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any, Protocol, runtime_checkable
+
+from rovapp.bus import Bus
+from rovapp.clock import Clock, WallClock
+from rovapp.config import LoadedConfig, PluginInstance
+from rovapp.logs import get_logger
+from rovapp.plugins import Behaviour, PluginContext, SensorDriver
+
+__all__ = ["App", "AppParts", "OutputStage", "Service", "build_plugins", "install_signal_handlers"]
+
+
+@runtime_checkable
+class Service(Protocol):
+    """A long-running component the app owns (vehicle link, control loop, recorder, …)."""
+
+    name: str
+
+    async def run(self, ready: asyncio.Event) -> None:
+        """Run until cancelled; set ``ready`` once dependants may start."""
+        ...
+
+
+@runtime_checkable
+class OutputStage(Service, Protocol):
+    """The one component that commands thrusters; it owns the safe state."""
+
+    async def safe_stop(self) -> None:
+        """Latch neutral thrust, send it, then disarm. Must be safe to call at any time."""
+        ...
+
+
+@dataclass
+class AppParts:
+    """Everything :class:`App` runs, already constructed (no I/O done yet).
+
+    Attributes:
+        sensors: sensor driver instances.
+        behaviours: behaviour instances (stepped by the control loop, not run as tasks).
+        vehicle: services started first and stopped last (the vehicle link).
+        output: the output stage, if any (started with the vehicle services).
+        control: services started once all sensors are ready (the control loop, mission).
+    """
+
+    sensors: list[SensorDriver] = field(default_factory=list)
+    behaviours: list[Behaviour] = field(default_factory=list)
+    vehicle: list[Service] = field(default_factory=list)
+    output: OutputStage | None = None
+    control: list[Service] = field(default_factory=list)
+
+
+def build_plugins(
+    instances: Sequence[PluginInstance],
+    bus: Bus,
+    clock: Clock,
+    services: Mapping[str, object],
+    kind: str,
+) -> list[Any]:
+    """Construct plugin objects from validated config (no I/O: constructors only)."""
+    built = []
+    for inst in instances:
+        ctx = PluginContext(
+            name=inst.name,
+            bus=bus,
+            clock=clock,
+            log=get_logger(f"{kind}.{inst.name}", plugin=inst.info.name),
+            services=services,
+        )
+        obj = inst.info.factory(inst.config, ctx)
+        if getattr(obj, "name", None) is None:
+            obj.name = inst.name
+        built.append(obj)
+    return built
+
+
+class App:
+    """Runs :class:`AppParts` under one TaskGroup with staged, bounded shutdown.
+
+    Args:
+        config: the validated configuration.
+        parts: the constructed components.
+        bus: the bus the parts share.
+        clock: the clock every loop uses.
+    """
+
+    def __init__(
+        self, config: LoadedConfig, parts: AppParts, bus: Bus, clock: Clock | None = None
+    ) -> None:
+        self.config = config
+        self.parts = parts
+        self.bus = bus
+        self.clock: Clock = clock if clock is not None else WallClock()
+        self.ready = asyncio.Event()
+        self.log = get_logger("app")
+        self.exit_reason = ""
+
+    async def _start(
+        self,
+        tg: asyncio.TaskGroup,
+        services: Sequence[Any],
+        stage: str,
+        tasks: list[asyncio.Task[None]],
+    ) -> list[asyncio.Event]:
+        events = []
+        for svc in services:
+            ready = asyncio.Event()
+            tasks.append(tg.create_task(svc.run(ready), name=f"{stage}.{svc.name}"))
+            events.append(ready)
+        return events
+
+    async def _wait_ready(self, events: Sequence[asyncio.Event], what: str) -> None:
+        timeout = self.config.root.app.ready_timeout_s
+        # Readiness is measured on the wall clock on purpose: it bounds how long a real device
+        # may take to answer; under a virtual clock nothing would ever time out.
+        async with asyncio.timeout(timeout):
+            await asyncio.gather(*(e.wait() for e in events))
+        self.log.info("ready", stage=what, count=len(events))
+
+    async def run(self, stop: asyncio.Event) -> int:
+        """Run until ``stop`` is set or a component fails; return the exit status (0 or 1)."""
+        shutdown = self.config.root.app.shutdown
+        vehicle_tasks: list[asyncio.Task[None]] = []
+        sensor_tasks: list[asyncio.Task[None]] = []
+        control_tasks: list[asyncio.Task[None]] = []
+        failed: BaseException | None = None
+        try:
+            async with asyncio.TaskGroup() as tg:
+                front = [*self.parts.vehicle]
+                if self.parts.output is not None:
+                    front.append(self.parts.output)
+                vready = await self._start(tg, front, "vehicle", vehicle_tasks)
+                sready = await self._start(tg, self.parts.sensors, "sensor", sensor_tasks)
+                watcher = tg.create_task(stop.wait(), name="app.stop-signal")
+                try:
+                    await self._race(self._wait_ready([*vready, *sready], "drivers"), watcher)
+                    if not stop.is_set():
+                        cready = await self._start(tg, self.parts.control, "control", control_tasks)
+                        await self._race(self._wait_ready(cready, "control"), watcher)
+                        self.ready.set()
+                        self.log.info("running")
+                        await self._race(
+                            self._until_any_done([*vehicle_tasks, *sensor_tasks, *control_tasks]),
+                            watcher,
+                        )
+                except TimeoutError:
+                    self.exit_reason = "start-up timed out waiting for readiness"
+                    self.log.error(
+                        "startup_timeout", timeout_s=self.config.root.app.ready_timeout_s
+                    )
+                    failed = TimeoutError(self.exit_reason)
+                if stop.is_set() and not self.exit_reason:
+                    self.exit_reason = "stop requested"
+                await self._shutdown(shutdown, vehicle_tasks, sensor_tasks, control_tasks)
+                watcher.cancel()
+        except* Exception as group:
+            failed = group.exceptions[0]
+            self.log.error("crashed", error=repr(failed), exc_info=failed)
+            # The TaskGroup has cancelled everything; make sure the thrusters end neutral anyway.
+            await self._safe_output(shutdown.output_s)
+        self.log.info("stopped", reason=self.exit_reason or repr(failed))
+        return 1 if failed is not None else 0
+
+    async def _race(self, main: Any, stop_task: asyncio.Task[Any]) -> None:
+        """Await ``main`` unless the stop signal comes first."""
+        task: asyncio.Task[Any] = asyncio.ensure_future(main)
+        try:
+            await asyncio.wait({task, stop_task}, return_when=asyncio.FIRST_COMPLETED)
+        finally:
+            if not task.done():
+                task.cancel()
+                with contextlib.suppress(asyncio.CancelledError):
+                    await task
+        if task.done() and not task.cancelled() and (exc := task.exception()) is not None:
+            raise exc
+
+    async def _until_any_done(self, tasks: Sequence[asyncio.Task[None]]) -> None:
+        if not tasks:
+            await asyncio.Event().wait()  # nothing to supervise: wait for the stop signal
+        done, _ = await asyncio.wait(tasks, return_when=asyncio.FIRST_COMPLETED)
+        for task in done:
+            if not task.cancelled() and task.exception() is None:
+                # A service that returns on its own (e.g. the mission finished) ends the run.
+                self.exit_reason = f"{task.get_name()} finished"
+
+    async def _safe_output(self, limit_s: float) -> None:
+        if self.parts.output is None:
+            return
+        try:
+            async with asyncio.timeout(limit_s):
+                await self.parts.output.safe_stop()
+        except TimeoutError:
+            self.log.error("shutdown_stage_timeout", stage="output", timeout_s=limit_s)
+
+    async def _shutdown(
+        self,
+        cfg: Any,
+        vehicle: list[asyncio.Task[None]],
+        sensors: list[asyncio.Task[None]],
+        control: list[asyncio.Task[None]],
+    ) -> None:
+        self.log.info("shutdown", reason=self.exit_reason)
+        await self._safe_output(cfg.output_s)
+        await _cancel_stage("control", control, cfg.behaviours_s, self.log)
+        await _cancel_stage("sensors", sensors, cfg.drivers_s, self.log)
+        await _cancel_stage("vehicle", vehicle, cfg.drivers_s, self.log)
+
+
+async def _cancel_stage(
+    stage: str, tasks: Sequence[asyncio.Task[None]], limit_s: float, log: Any
+) -> None:
+    for task in tasks:
+        task.cancel()
+    if not tasks:
+        return
+    _, pending = await asyncio.wait(tasks, timeout=limit_s)
+    if pending:
+        log.error("shutdown_stage_timeout", stage=stage, stuck=[t.get_name() for t in pending])
+
+
+def install_signal_handlers(stop: asyncio.Event, signals: Sequence[int]) -> Callable[[], None]:
+    """Set ``stop`` on each signal; returns a function that removes the handlers."""
+    loop = asyncio.get_running_loop()
+    for sig in signals:
+        loop.add_signal_handler(sig, stop.set)
+
+    def remove() -> None:
+        for sig in signals:
+            loop.remove_signal_handler(sig)
+
+    return remove

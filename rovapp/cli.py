@@ -1,0 +1,70 @@
+"""The ``rovapp`` command line: one sub-command per module in :mod:`rovapp.commands`.
+
+Exit codes: 0 ok, 1 runtime failure, 2 usage or configuration error. Errors rovapp raises on
+purpose (:class:`~rovapp.errors.RovappError`) are printed as one message, never as a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+from collections.abc import Sequence
+
+from rovapp import __version__
+from rovapp.errors import RovappError
+
+__all__ = ["COMMANDS", "build_parser", "main"]
+
+#: Sub-command modules, in the order ``--help`` lists them.
+COMMANDS: tuple[str, ...] = (
+    "run",
+    "config",
+    "plugins",
+)
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # type: ignore[override]
+        # argparse exits 2 on usage errors already; keep that, with our prefix.
+        self.print_usage(sys.stderr)
+        self.exit(2, f"rovapp: error: {message}\n")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The full parser with every sub-command registered."""
+    parser = _Parser(
+        prog="rovapp",
+        description=(
+            "BlueROV2 autonomy: FIT2-FELM sonar contour classification inside a hierarchical "
+            "fuzzy wall-following strategy."
+        ),
+    )
+    parser.add_argument("--version", action="version", version=f"rovapp {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    for name in COMMANDS:
+        module = importlib.import_module(f"rovapp.commands.{name.replace('-', '_')}")
+        module.register(sub)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``rovapp`` console script; returns the exit status."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    handler = getattr(args, "handler", None)
+    if handler is None:
+        parser.print_help(sys.stderr)
+        return 2
+    try:
+        status: int = handler(args)
+    except RovappError as exc:
+        print(f"rovapp: error: {exc}", file=sys.stderr)
+        return exc.exit_code
+    except KeyboardInterrupt:
+        return 130
+    return status
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,133 @@
+"""One clock interface for every loop: wall time for real runs, virtual time for lockstep.
+
+Library code never calls :func:`asyncio.sleep` with a wall-clock delay of its own; it asks the
+injected :class:`Clock`. Against hardware or ``rovapp sim`` that is a :class:`WallClock`; in
+``rovapp demo`` and in tests the simulator and the app share one :class:`VirtualClock` and the
+simulator advances it, so a five-minute mission runs in seconds, deterministically.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import heapq
+import itertools
+import time
+from typing import Protocol, runtime_checkable
+
+__all__ = ["Clock", "VirtualClock", "WallClock"]
+
+
+@runtime_checkable
+class Clock(Protocol):
+    """Monotonic time source with sleeps, injected into every loop."""
+
+    def now(self) -> float:
+        """Return the current monotonic time in seconds."""
+        ...
+
+    async def sleep(self, delay: float) -> None:
+        """Suspend the caller for ``delay`` seconds of this clock's time."""
+        ...
+
+    async def sleep_until(self, deadline: float) -> None:
+        """Suspend the caller until :meth:`now` reaches ``deadline``."""
+        ...
+
+
+class WallClock:
+    """The event loop's monotonic clock; used on the vehicle and against ``rovapp sim``."""
+
+    __slots__ = ()
+
+    def now(self) -> float:
+        """Return :func:`time.monotonic` (the same source asyncio's loop uses)."""
+        return time.monotonic()
+
+    async def sleep(self, delay: float) -> None:
+        """Sleep ``delay`` seconds of wall time (never negative)."""
+        await asyncio.sleep(max(0.0, delay))
+
+    async def sleep_until(self, deadline: float) -> None:
+        """Sleep until the monotonic clock reaches ``deadline``."""
+        await asyncio.sleep(max(0.0, deadline - self.now()))
+
+
+class VirtualClock:
+    """Virtual time that only moves when :meth:`advance` is awaited.
+
+    Sleepers are kept in a heap ordered by deadline (ties in call order). :meth:`advance` wakes
+    them one deadline at a time and lets the woken tasks run until the event loop has nothing
+    ready, so every consequence of one instant (a sensor reading travelling through the bus,
+    behaviours, arbiter and output stage) happens before time moves on. That makes lockstep runs
+    deterministic for a given seed and lets tests replace every sleep by an explicit advance.
+
+    Args:
+        start: the initial time in seconds.
+        settle_rounds: upper bound on event-loop passes per instant; a guard against a task that
+            reschedules itself forever at the same instant.
+    """
+
+    def __init__(self, start: float = 0.0, *, settle_rounds: int = 1000) -> None:
+        self._now = float(start)
+        self._settle_rounds = settle_rounds
+        self._sleepers: list[tuple[float, int, asyncio.Future[None]]] = []
+        self._counter = itertools.count()
+
+    def now(self) -> float:
+        """Return the current virtual time in seconds."""
+        return self._now
+
+    @property
+    def pending(self) -> int:
+        """Number of tasks currently sleeping on this clock."""
+        return sum(1 for _, _, fut in self._sleepers if not fut.done())
+
+    def next_deadline(self) -> float | None:
+        """Earliest deadline of a live sleeper, or ``None`` when nobody sleeps."""
+        while self._sleepers and self._sleepers[0][2].done():
+            heapq.heappop(self._sleepers)  # cancelled sleepers are dropped lazily
+        return self._sleepers[0][0] if self._sleepers else None
+
+    async def sleep(self, delay: float) -> None:
+        """Sleep ``delay`` seconds of virtual time."""
+        await self.sleep_until(self._now + max(0.0, delay))
+
+    async def sleep_until(self, deadline: float) -> None:
+        """Sleep until virtual time reaches ``deadline``; returns at once if it already has."""
+        if deadline <= self._now:
+            await asyncio.sleep(0)  # still a scheduling point, as on the wall clock
+            return
+        fut: asyncio.Future[None] = asyncio.get_running_loop().create_future()
+        heapq.heappush(self._sleepers, (deadline, next(self._counter), fut))
+        await fut
+
+    async def advance(self, delta: float) -> None:
+        """Move time forward by ``delta`` seconds, waking every sleeper due on the way."""
+        if delta < 0:
+            msg = f"virtual time cannot go backwards (delta={delta})"
+            raise ValueError(msg)
+        await self.advance_to(self._now + delta)
+
+    async def advance_to(self, target: float) -> None:
+        """Move time forward to ``target``, waking sleepers in deadline order."""
+        await self.settle()
+        while (deadline := self.next_deadline()) is not None and deadline <= target:
+            self._now = max(self._now, deadline)
+            while self._sleepers and self._sleepers[0][0] <= self._now:
+                _, _, fut = heapq.heappop(self._sleepers)
+                if not fut.done():
+                    fut.set_result(None)
+            await self.settle()
+        self._now = max(self._now, target)
+
+    async def settle(self) -> None:
+        """Yield to the event loop until no callback is ready (bounded by ``settle_rounds``)."""
+        loop = asyncio.get_running_loop()
+        for _ in range(self._settle_rounds):
+            await asyncio.sleep(0)
+            # CPython's loop keeps its ready callbacks in ``_ready``; other loops fall back to a
+            # fixed number of passes, which is enough for the app's few hops per message.
+            ready = getattr(loop, "_ready", None)
+            if ready is not None and len(ready) == 0:
+                return
+        return

@@ -1,0 +1,53 @@
+"""``rovapp run``: the service, against the vehicle or ``rovapp sim`` as the config says."""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import signal
+
+from rovapp.commands._common import add_config_argument, config_path
+
+__all__ = ["register"]
+
+
+def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    """Add the ``run`` command."""
+    parser = sub.add_parser(
+        "run",
+        help="run the autonomy service (vehicle or `rovapp sim`, as the config says)",
+        description="Run rovapp as the service: sensor drivers, behaviours, fuzzy arbiter and "
+        "output stage, in real time, until SIGINT or SIGTERM; shutdown sends neutral thrust "
+        "first, then disarms. Exit 0 on a requested stop, 1 on a runtime failure, 2 on a bad "
+        "config.",
+    )
+    add_config_argument(parser)
+    parser.set_defaults(handler=_run)
+
+
+def _run(args: argparse.Namespace) -> int:
+    from rovapp.config import load_config
+    from rovapp.logs import configure_logging
+
+    loaded = load_config(config_path(args))
+    configure_logging(loaded.root.app.log_level, loaded.root.app.log_format)
+    return asyncio.run(_serve(loaded))
+
+
+async def _serve(loaded: object) -> int:
+    from rovapp.app import App, install_signal_handlers
+    from rovapp.bus import Bus
+    from rovapp.clock import WallClock
+    from rovapp.compose import build_parts
+    from rovapp.config import LoadedConfig
+
+    assert isinstance(loaded, LoadedConfig)
+    clock = WallClock()
+    bus = Bus(clock)
+    app = App(loaded, build_parts(loaded, bus, clock), bus, clock)
+    stop = asyncio.Event()
+    remove = install_signal_handlers(stop, (signal.SIGINT, signal.SIGTERM))
+    try:
+        return await app.run(stop)
+    finally:
+        remove()

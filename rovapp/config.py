@@ -1,0 +1,248 @@
+"""Configuration: ``config.toml`` → frozen pydantic models, validated once at start.
+
+The file has fixed sections (``[app]``, ``[vehicle]``, ``[sim]``, …) validated by the models here,
+and two plugin tables, ``[sensors.<name>]`` and ``[behaviours.<name>]``. Each plugin table names
+its plugin (``plugin = "ping1d"``; default: the table's own name) and is validated by *that
+plugin's* ``Config`` model, so third-party plugins get the same strict checking as built-ins.
+
+Every problem becomes one :class:`~rovapp.errors.ConfigError` naming the file, the key path
+(``behaviours.depth.gains.ge``), the bad value and what is allowed; the CLI prints it and exits 2.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
+
+from rovapp.errors import ConfigError, PluginError
+from rovapp.plugins import PluginInfo, PluginKind, PluginRegistry
+
+__all__ = [
+    "CONFIG_VERSION",
+    "AppConfig",
+    "LoadedConfig",
+    "PluginInstance",
+    "RovConfig",
+    "StrictModel",
+    "VehicleConfig",
+    "format_validation_error",
+    "load_config",
+    "parse_config",
+]
+
+#: Schema version of config.toml; bump with a migration when a key changes meaning.
+CONFIG_VERSION = 1
+
+
+class StrictModel(BaseModel):
+    """Base of every config model: frozen, unknown keys are errors, values validated on input."""
+
+    model_config = ConfigDict(frozen=True, extra="forbid", validate_default=True)
+
+
+LogLevel = Literal["debug", "info", "warning", "error"]
+
+
+class ShutdownConfig(StrictModel):
+    """Time allowed to each stage of the staged shutdown."""
+
+    output_s: float = Field(0.5, gt=0, le=10, description="send neutral, then disarm")
+    behaviours_s: float = Field(1.0, gt=0, le=30, description="stop the control loop")
+    drivers_s: float = Field(2.0, gt=0, le=30, description="close sensor drivers")
+    logs_s: float = Field(1.0, gt=0, le=30, description="flush logs and recordings")
+
+
+class AppConfig(StrictModel):
+    """Application-wide settings."""
+
+    log_level: LogLevel = Field("info", description="overridden by ROVAPP_LOG_LEVEL")
+    log_format: Literal["auto", "console", "json"] = Field(
+        "auto", description="auto: console on a TTY, JSON lines otherwise (journald)"
+    )
+    control_rate_hz: float = Field(20.0, ge=1, le=200, description="control-loop rate")
+    ready_timeout_s: float = Field(10.0, gt=0, le=120, description="drivers must be ready by then")
+    shutdown: ShutdownConfig = ShutdownConfig()
+
+
+class VehicleConfig(StrictModel):
+    """The autopilot link."""
+
+    connection: str = Field(
+        "udpin:127.0.0.1:14550",
+        pattern=r"^(udpin|udpout|tcp|serial|memory):.+$",
+        description="udpin:HOST:PORT, udpout:HOST:PORT, tcp:HOST:PORT or serial:DEVICE:BAUD",
+    )
+    source_system: int = Field(255, ge=1, le=255, description="our sysid: ArduSub's GCS id")
+    source_component: int = Field(191, ge=0, le=255, description="MAV_COMP_ID_ONBOARD_COMPUTER")
+    target_system: int = Field(1, ge=1, le=255)
+
+
+class PluginSection(BaseModel):
+    """The keys every plugin table has; the rest belongs to the plugin's own model."""
+
+    model_config = ConfigDict(frozen=True, extra="allow")
+
+    plugin: str | None = Field(None, min_length=1, description="plugin name; default: table name")
+    enabled: bool = True
+
+
+class RovConfig(StrictModel):
+    """The whole file, with plugin tables still raw (see :class:`LoadedConfig`)."""
+
+    version: Literal[1] = Field(1, description="config schema version (CONFIG_VERSION)")
+    app: AppConfig = AppConfig()
+    vehicle: VehicleConfig = VehicleConfig()
+    sensors: dict[str, PluginSection] = Field(default_factory=dict)
+    behaviours: dict[str, PluginSection] = Field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class PluginInstance:
+    """One enabled plugin table: the plugin and its validated config."""
+
+    name: str
+    info: PluginInfo
+    config: BaseModel
+
+
+@dataclass(frozen=True)
+class LoadedConfig:
+    """A validated configuration and the plugin instances it asks for."""
+
+    path: str
+    root: RovConfig
+    sensors: tuple[PluginInstance, ...]
+    behaviours: tuple[PluginInstance, ...]
+
+    def effective(self) -> dict[str, Any]:
+        """The effective configuration with every default filled in (``rovapp config show``)."""
+        data = self.root.model_dump(mode="json", exclude={"sensors", "behaviours"})
+        for table, instances in (("sensors", self.sensors), ("behaviours", self.behaviours)):
+            data[table] = {
+                inst.name: {
+                    "plugin": inst.info.name,
+                    "enabled": True,
+                    **inst.config.model_dump(mode="json"),
+                }
+                for inst in instances
+            }
+        return data
+
+
+def _describe_allowed(error: Mapping[str, Any], model: type[BaseModel] | None) -> str:
+    kind = error["type"]
+    ctx = error.get("ctx") or {}
+    if kind == "extra_forbidden":
+        return "unknown key" + (f"; allowed keys: {', '.join(model.model_fields)}" if model else "")
+    if kind == "missing":
+        return "required key is missing"
+    if kind in {"dict_type", "model_type", "model_attributes_type"}:
+        return "must be a table (a [section] or { key = value, ... })"
+    msg = str(error["msg"])
+    if kind.startswith(("greater", "less")) or kind in {"literal_error", "enum"}:
+        return "allowed: " + msg.removeprefix("Input should be ")
+    if ctx.get("pattern"):
+        return f"must match {ctx['pattern']}"
+    return msg[0].lower() + msg[1:] if msg else kind
+
+
+def _model_at(model: type[BaseModel], loc: Sequence[int | str]) -> type[BaseModel] | None:
+    """The model that owns the last key of ``loc`` (for listing allowed keys)."""
+    current: Any = model
+    for part in loc[:-1]:
+        fields = getattr(current, "model_fields", None)
+        if fields is None or not isinstance(part, str) or part not in fields:
+            return None if not isinstance(part, int) else current
+        annotation = fields[part].annotation
+        current = annotation if isinstance(annotation, type) else None
+        if current is None or not issubclass(current, BaseModel):
+            return None
+    return current if isinstance(current, type) and issubclass(current, BaseModel) else None
+
+
+def format_validation_error(
+    file: str, exc: ValidationError, prefix: str = "", model: type[BaseModel] | None = None
+) -> ConfigError:
+    """Turn a pydantic error into one ConfigError: key path, bad value, what is allowed."""
+    lines = []
+    for error in exc.errors():
+        loc = [str(p) for p in error["loc"]]
+        path = ".".join(filter(None, [prefix, *loc])) or "<top level>"
+        owner = _model_at(model, error["loc"]) if model is not None else None
+        allowed = _describe_allowed(error, owner)
+        if error["type"] == "missing":
+            lines.append(f"{path}: {allowed}")
+        else:
+            lines.append(f"{path} = {error['input']!r}: {allowed}")
+    return ConfigError(file, "\n  ".join(lines))
+
+
+def _read(path: Path) -> dict[str, Any]:
+    try:
+        raw = path.read_bytes()
+    except FileNotFoundError:
+        raise ConfigError(str(path), "file not found") from None
+    except OSError as exc:
+        raise ConfigError(str(path), f"cannot read: {exc.strerror}") from None
+    try:
+        return tomllib.loads(raw.decode("utf-8"))
+    except UnicodeDecodeError as exc:
+        raise ConfigError(str(path), f"not UTF-8 text (byte {exc.start})") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(str(path), f"invalid TOML: {exc}") from None
+
+
+def _instances(
+    file: str, kind: PluginKind, table: Mapping[str, PluginSection], registry: PluginRegistry
+) -> tuple[PluginInstance, ...]:
+    out = []
+    section = "sensors" if kind is PluginKind.SENSOR else "behaviours"
+    for name, raw in table.items():
+        if not raw.enabled:
+            continue
+        plugin = raw.plugin or name
+        try:
+            info = registry.get(kind, plugin)
+        except PluginError as exc:
+            key = f"{section}.{name}.plugin" if raw.plugin else f"{section}.{name}"
+            raise ConfigError(file, f"{key} = {plugin!r}: {str(exc).split(': ', 1)[1]}") from None
+        try:
+            config = info.config_model.model_validate(raw.model_extra or {})
+        except ValidationError as exc:
+            raise format_validation_error(
+                file, exc, f"{section}.{name}", info.config_model
+            ) from None
+        out.append(PluginInstance(name, info, config))
+    return tuple(out)
+
+
+def parse_config(
+    data: Mapping[str, Any], file: str, registry: PluginRegistry | None = None
+) -> LoadedConfig:
+    """Validate already-parsed TOML data (``file`` is only used in messages)."""
+    try:
+        root = RovConfig.model_validate(data)
+    except ValidationError as exc:
+        raise format_validation_error(file, exc, model=RovConfig) from None
+    registry = registry if registry is not None else PluginRegistry.discover()
+    return LoadedConfig(
+        file,
+        root,
+        _instances(file, PluginKind.SENSOR, root.sensors, registry),
+        _instances(file, PluginKind.BEHAVIOUR, root.behaviours, registry),
+    )
+
+
+def load_config(path: str | Path, registry: PluginRegistry | None = None) -> LoadedConfig:
+    """Read and validate a config file.
+
+    Raises:
+        ConfigError: the file is missing, not TOML, or any value is invalid.
+    """
+    path = Path(path)
+    return parse_config(_read(path), str(path), registry)

@@ -1,0 +1,26 @@
+#!/usr/bin/env bash
+# Create .venv (if needed) and install rovapp with its dev tools and the example plugin.
+# Idempotent: re-installs only when pyproject.toml or the plugin's changed since the last run.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+PY=${PYTHON:-python3}
+if ! "$PY" -c 'import sys; sys.exit(sys.version_info < (3, 11))' 2>/dev/null; then
+  echo "setup: rovapp needs Python >= 3.11 (found: $("$PY" --version 2>&1)); set PYTHON=..." >&2
+  exit 2
+fi
+if [ ! -x .venv/bin/python ]; then
+  "$PY" -m venv .venv
+fi
+stamp=.venv/.rovapp-installed
+want=$(cat pyproject.toml plugins/*/pyproject.toml 2>/dev/null | sha256sum | cut -d' ' -f1)
+if [ ! -f "$stamp" ] || [ "$(cat "$stamp")" != "$want" ]; then
+  .venv/bin/python -m pip install --quiet --upgrade pip
+  .venv/bin/python -m pip install --quiet -e '.[dev]'
+  for plugin in plugins/*/; do
+    if [ -f "$plugin/pyproject.toml" ]; then
+      .venv/bin/python -m pip install --quiet --no-deps -e "$plugin"
+    fi
+  done
+  echo "$want" > "$stamp"
+fi

@@ -1,0 +1,20 @@
+#!/usr/bin/env bash
+# Set everything up and run the whole test suite: lint, format, types, tests.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+bash scripts/setup.sh
+export PATH="$PWD/.venv/bin:$PATH"
+
+echo "== ruff check"; ruff check .
+echo "== ruff format --check"; ruff format --check .
+echo "== mypy --strict rovapp"; mypy --strict rovapp
+echo "== pytest"
+set +e
+pytest -q --timeout=300 "$@"
+status=$?
+set -e
+if [ "$status" -eq 5 ]; then
+  echo "test.sh: pytest collected no tests: that is a failure" >&2
+  exit 1
+fi
+exit "$status"

@@ -1,0 +1,100 @@
+from __future__ import annotations
+
+import asyncio
+
+import pytest
+
+from rovapp.clock import Clock, VirtualClock, WallClock
+
+
+def test_both_clocks_satisfy_protocol() -> None:
+    assert isinstance(WallClock(), Clock)
+    assert isinstance(VirtualClock(), Clock)
+
+
+async def test_virtual_sleepers_wake_in_deadline_order() -> None:
+    clock = VirtualClock(start=10.0)
+    woke: list[tuple[str, float]] = []
+
+    async def sleeper(name: str, delay: float) -> None:
+        await clock.sleep(delay)
+        woke.append((name, clock.now()))
+
+    async with asyncio.TaskGroup() as tg:
+        tg.create_task(sleeper("late", 2.0))
+        tg.create_task(sleeper("early", 0.5))
+        tg.create_task(sleeper("mid", 1.0))
+        await clock.settle()
+        assert clock.pending == 3
+        await clock.advance(0.75)
+        assert woke == [("early", 10.5)]
+        assert clock.now() == 10.75
+        await clock.advance(5.0)
+    assert woke == [("early", 10.5), ("mid", 11.0), ("late", 12.0)]
+    assert clock.now() == 15.75
+
+
+async def test_virtual_periodic_loop_runs_exact_number_of_times() -> None:
+    clock = VirtualClock()
+    ticks: list[float] = []
+
+    async def loop() -> None:
+        t = clock.now()
+        while True:
+            ticks.append(clock.now())
+            t += 0.1
+            await clock.sleep_until(t)
+
+    task = asyncio.create_task(loop(), name="test.loop")
+    await clock.advance(1.0)
+    task.cancel()
+    with pytest.raises(asyncio.CancelledError):
+        await task
+    assert len(ticks) == 11  # t = 0.0, 0.1, ..., 1.0 inclusive
+    assert ticks[-1] == pytest.approx(1.0)
+
+
+async def test_a_woken_chain_settles_before_time_moves() -> None:
+    # One instant's consequences (wake -> queue -> consumer) complete before the next instant.
+    clock = VirtualClock()
+    q: asyncio.Queue[float] = asyncio.Queue()
+    seen: list[tuple[float, float]] = []
+
+    async def producer() -> None:
+        await clock.sleep(1.0)
+        await q.put(clock.now())
+
+    async def consumer() -> None:
+        value = await q.get()
+        seen.append((value, clock.now()))
+
+    async with asyncio.TaskGroup() as tg:
+        tg.create_task(producer())
+        tg.create_task(consumer())
+        await clock.advance(1.0)
+        assert seen == [(1.0, 1.0)]
+
+
+async def test_cancelled_sleeper_is_forgotten() -> None:
+    clock = VirtualClock()
+    task = asyncio.create_task(clock.sleep(1.0))
+    await clock.settle()
+    task.cancel()
+    with pytest.raises(asyncio.CancelledError):
+        await task
+    assert clock.next_deadline() is None
+    await clock.advance(2.0)
+    assert clock.now() == 2.0
+
+
+async def test_time_cannot_go_backwards() -> None:
+    clock = VirtualClock(start=5.0)
+    with pytest.raises(ValueError, match="backwards"):
+        await clock.advance(-1.0)
+
+
+async def test_sleep_in_the_past_returns_at_once() -> None:
+    clock = VirtualClock(start=3.0)
+    await clock.sleep_until(1.0)
+    await clock.sleep(-2.0)
+    assert clock.now() == 3.0
