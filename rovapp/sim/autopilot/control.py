@@ -1,0 +1,164 @@
+"""Stabilised modes: level hold, heading hold and depth hold, in the shape of ArduSub's loops.
+
+Not a port of ArduSub's controllers (AC_AttitudeControl, AC_PosControl); a small cascade with
+the same observable behaviour: sticks give angles / yaw rate / climb rate, neutral sticks hold
+the current heading and depth, and the integrator learns the vehicle's buoyancy so depth hold
+pushes down steadily (contract §7: servo5/6 ≈ 1530 at neutral).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Final
+
+from rovapp.sim.autopilot.constants import Mode
+
+__all__ = ["Axes", "Estimate", "ModeController"]
+
+#: Stick dead zone (ArduSub RC dead zone 30 µs of 400).
+DEAD_ZONE: Final = 30 / 400
+#: Full-stick yaw rate in stabilised modes (contract: ch4=1600 → 31.8 °/s in ALT_HOLD).
+MAX_YAW_RATE: Final = math.radians(127.0)
+#: Full-stick angle target for roll (ANGLE_MAX-like).
+MAX_ANGLE: Final = math.radians(30.0)
+#: Full-stick climb rate in ALT_HOLD (PILOT_SPEED_UP = 200 cm/s at 0.25 stick gives 0.5 m/s).
+MAX_CLIMB: Final = 2.0
+SURFACE_CLIMB: Final = 0.5
+#: Yaw demand per rad/s of yaw rate, from the manual-mode response (0.25 → 38.7 °/s).
+YAW_FF: Final = 0.25 / math.radians(38.7)
+
+
+@dataclass(frozen=True, slots=True)
+class Axes:
+    """Normalised pilot demands in -1..1 (throttle > 0 = up)."""
+
+    roll: float = 0.0
+    pitch: float = 0.0
+    yaw: float = 0.0
+    throttle: float = 0.0
+    forward: float = 0.0
+    lateral: float = 0.0
+
+
+@dataclass(frozen=True, slots=True)
+class Estimate:
+    """What the autopilot believes: attitude (rad), body rates (rad/s), altitude and climb (m)."""
+
+    roll: float
+    pitch: float
+    yaw: float
+    p: float
+    q: float
+    r: float
+    alt: float
+    climb: float
+
+
+def _wrap(a: float) -> float:
+    return (a + math.pi) % (2 * math.pi) - math.pi
+
+
+def _dz(v: float) -> float:
+    if abs(v) <= DEAD_ZONE:
+        return 0.0
+    return math.copysign((abs(v) - DEAD_ZONE) / (1 - DEAD_ZONE), v)
+
+
+def _clip(v: float, lim: float = 1.0) -> float:
+    return max(-lim, min(lim, v))
+
+
+class ModeController:
+    """Turns pilot axes into motor demands for the current mode.
+
+    Args:
+        kp_alt: climb rate (m/s) per metre of depth error.
+        kp_climb: throttle per m/s of climb-rate error.
+        ki_climb: integral throttle per m of accumulated climb-rate error.
+        kp_heading: yaw rate (rad/s) per rad of heading error.
+        kp_yaw_rate: yaw demand per rad/s of yaw-rate error.
+        kp_roll: roll demand per rad of roll error.
+        kd_roll: roll demand per rad/s of roll rate.
+    """
+
+    def __init__(
+        self,
+        *,
+        kp_alt: float = 2.5,
+        kp_climb: float = 4.0,
+        ki_climb: float = 6.0,
+        kp_heading: float = 2.0,
+        kp_yaw_rate: float = 0.5,
+        kp_roll: float = 1.5,
+        kd_roll: float = 0.3,
+    ) -> None:
+        self._kp_alt, self._kp_climb, self._ki_climb = kp_alt, kp_climb, ki_climb
+        self._kp_heading, self._kp_yaw_rate = kp_heading, kp_yaw_rate
+        self._kp_roll, self._kd_roll = kp_roll, kd_roll
+        self._alt_target: float | None = None
+        self._heading_target: float | None = None
+        self._thr_i = 0.0
+
+    @property
+    def alt_target(self) -> float | None:
+        """Altitude (negative depth, m) being held, if any."""
+        return self._alt_target
+
+    @property
+    def heading_target(self) -> float | None:
+        """Heading (rad) being held, if any."""
+        return self._heading_target
+
+    def reset(self) -> None:
+        """Forget targets (mode change, arming): the next update captures the current state."""
+        self._alt_target = None
+        self._heading_target = None
+        self._thr_i = 0.0
+
+    def update(self, mode: int, sticks: Axes, est: Estimate, dt: float) -> Axes:
+        """Return motor demands for ``mode`` given the pilot's ``sticks``."""
+        if mode in (Mode.MANUAL, Mode.ACRO):
+            return sticks
+        roll = self._roll(sticks.roll, est)
+        yaw = self._yaw(sticks.yaw, est)
+        if mode == Mode.STABILIZE:
+            throttle = sticks.throttle
+        else:
+            throttle = self._depth(mode, sticks.throttle, est, dt)
+        return Axes(roll, 0.0, yaw, throttle, sticks.forward, sticks.lateral)
+
+    def _roll(self, stick: float, est: Estimate) -> float:
+        target = _dz(stick) * MAX_ANGLE
+        return _clip(self._kp_roll * (target - est.roll) - self._kd_roll * est.p, 0.5)
+
+    def _yaw(self, stick: float, est: Estimate) -> float:
+        demand = _dz(stick)
+        if demand != 0.0:
+            self._heading_target = None
+            rate_target = demand * MAX_YAW_RATE
+        else:
+            if self._heading_target is None and abs(est.r) < math.radians(5.0):
+                self._heading_target = est.yaw  # capture once the turn has died down
+            rate_target = (
+                self._kp_heading * _wrap(self._heading_target - est.yaw)
+                if self._heading_target is not None
+                else 0.0
+            )
+        return _clip(YAW_FF * rate_target + self._kp_yaw_rate * (rate_target - est.r))
+
+    def _depth(self, mode: int, stick: float, est: Estimate, dt: float) -> float:
+        demand = _dz(stick)
+        if mode == Mode.SURFACE:
+            self._alt_target = None
+            climb_target = SURFACE_CLIMB if est.alt < -0.05 else 0.0
+        elif demand != 0.0:
+            self._alt_target = None
+            climb_target = demand * MAX_CLIMB
+        else:
+            if self._alt_target is None:
+                self._alt_target = est.alt
+            climb_target = _clip(self._kp_alt * (self._alt_target - est.alt), MAX_CLIMB * 0.5)
+        err = climb_target - est.climb
+        self._thr_i = _clip(self._thr_i + self._ki_climb * err * dt, 0.5)
+        return _clip(self._kp_climb * err + self._thr_i)

@@ -1,0 +1,113 @@
+"""Pilot input as ArduSub sees it: RC override channels with expiry, MANUAL_CONTROL mapping."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Final
+
+__all__ = ["NEUTRAL", "RcInput", "manual_control_to_channels"]
+
+NEUTRAL: Final = 1500
+#: Channels ArduSub reports and mixes from (RC_CHANNELS chancount).
+CHANNELS: Final = 8
+_IGNORE: Final = 65535
+_RELEASE_HIGH: Final = 65534
+
+
+def manual_control_to_channels(
+    x: int,
+    y: int,
+    z: int,
+    r: int,
+    *,
+    gain: float,
+    thr_gain: float,
+    s: int | None = None,
+    t: int | None = None,
+) -> list[int | None]:
+    """Map a MANUAL_CONTROL packet to channel values 1..8 (``None`` = leave the channel alone).
+
+    ``ArduSub/joystick.cpp`` ``transform_manual_control_to_rc_override``: x → ch5, y → ch6,
+    r → ch4 as ``1500 + 0.4·gain·v``; z (0..1000, 500 neutral) → ch3 as
+    ``1500 + 0.8·gain·thr_gain·(z − 500)``; the extension axes s/t → ch1/ch2 unscaled. ch7 and
+    ch8 are set to neutral, which is what the contract's RC_CHANNELS shows.
+    """
+    k = 0.4 * gain
+    kz = 0.8 * gain * thr_gain
+    return [
+        NEUTRAL + s if s is not None else NEUTRAL,
+        NEUTRAL + t if t is not None else NEUTRAL,
+        round(NEUTRAL + kz * (z - 500)),
+        round(NEUTRAL + k * r),
+        round(NEUTRAL + k * x),
+        round(NEUTRAL + k * y),
+        NEUTRAL,
+        NEUTRAL,
+    ]
+
+
+class RcInput:
+    """The eight input channels: override values that expire ``override_time`` s after arrival.
+
+    Without an RC receiver (the BlueROV2 case) an expired or released channel reads 1500, as in
+    the contract.
+
+    Args:
+        override_time: ``RC_OVERRIDE_TIME`` in s; 0 ignores overrides, negative never expires.
+    """
+
+    __slots__ = ("_stamp", "_value", "override_time")
+
+    def __init__(self, override_time: float = 3.0) -> None:
+        self.override_time = override_time
+        self._value: list[int | None] = [None] * CHANNELS
+        self._stamp: list[float] = [0.0] * CHANNELS
+
+    def override(self, values: Sequence[int], now: float) -> None:
+        """Apply RC_CHANNELS_OVERRIDE ``chan1_raw..`` with MAVLink's ignore/release semantics.
+
+        ch1-8: 65535 = ignore, 0 = release. ch9 and up: 0 or 65535 = ignore, 65534 = release
+        (the asymmetry is the MAVLink spec's); we keep only eight channels, like ArduSub's mixer.
+        """
+        if self.override_time == 0:
+            return
+        for i, v in enumerate(values[:CHANNELS]):
+            if v == _IGNORE:
+                continue
+            if v == 0:
+                self._value[i] = None
+            else:
+                self._value[i] = int(v)
+                self._stamp[i] = now
+
+    def set_channels(self, values: Sequence[int | None], now: float) -> None:
+        """Override the given channels (``None`` leaves one alone), e.g. from MANUAL_CONTROL."""
+        if self.override_time == 0:
+            return
+        for i, v in enumerate(values[:CHANNELS]):
+            if v is not None:
+                self._value[i] = int(v)
+                self._stamp[i] = now
+
+    def clear(self) -> None:
+        """Drop every override (failsafe: neutral controls)."""
+        self._value = [None] * CHANNELS
+
+    def channels(self, now: float) -> list[int]:
+        """Channel values 1..8 at ``now`` after expiring stale overrides."""
+        out: list[int] = []
+        for i in range(CHANNELS):
+            v = self._value[i]
+            if (
+                v is not None
+                and self.override_time > 0
+                and now - self._stamp[i] > self.override_time
+            ):
+                self._value[i] = v = None
+            out.append(NEUTRAL if v is None else v)
+        return out
+
+    @staticmethod
+    def release_value(index: int) -> int:
+        """The wire value that releases channel ``index`` (0-based)."""
+        return 0 if index < CHANNELS else _RELEASE_HIGH

@@ -1,0 +1,273 @@
+"""The simulator's loop: physics at its native rate, autopilot and Ping devices, endpoints.
+
+One :class:`SimRunner` serves one simulated vehicle. On a :class:`rovapp.clock.WallClock` it
+keeps real time (``rovapp sim``); on a :class:`rovapp.clock.VirtualClock` it runs in lockstep
+with the app, as fast as the CPU allows and deterministic for a seed. Every frame steps the
+physics up to the clock, ticks the autopilot and the devices, and flushes their output to all
+attached transports (UDP/TCP servers and :class:`MemoryDatagramPair` pipes).
+"""
+
+from __future__ import annotations
+
+import asyncio
+import collections
+import contextlib
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Final, Literal
+
+from rovapp.clock import Clock, VirtualClock
+from rovapp.sim.autopilot import ArduSubEmulator
+from rovapp.sim.config import SimConfig
+from rovapp.sim.endpoints_config import EndpointsConfig
+from rovapp.sim.engine import Simulation
+from rovapp.sim.ping_devices import Ping1DDevice, Ping360Device
+from rovapp.sim.transports import (
+    CoreEndpoint,
+    MemoryDatagramEnd,
+    MemoryDatagramPair,
+    TcpCoreServer,
+    UdpCoreServer,
+)
+
+__all__ = ["EndpointName", "FrameStats", "SimRunner"]
+
+EndpointName = Literal["mavlink", "ping1d", "ping360"]
+#: Most physics steps one frame may take to catch up after a stall (real time only).
+_MAX_CATCH_UP: Final = 50
+_LATENESS_SAMPLES: Final = 200_000
+_WAKE_EARLY: Final = 0.001
+
+
+@dataclass(frozen=True, slots=True)
+class FrameStats:
+    """Loop health of a :class:`SimRunner`.
+
+    Attributes:
+        frames: frames run so far.
+        physics_steps: physics steps taken so far.
+        overruns: frames that gave up catching up on lost time (real time only).
+        lateness: recent wake-up lateness of each frame against its schedule, s (negative:
+            woke early; the frame then runs at its scheduled time).
+        busy: recent wall-clock time each frame's work took, s.
+    """
+
+    frames: int
+    physics_steps: int
+    overruns: int
+    lateness: tuple[float, ...]
+    busy: tuple[float, ...]
+
+
+class _StopRequestedError(Exception):
+    """Raised inside the runner's task group to end it cleanly."""
+
+
+class SimRunner:
+    """Runs the simulated vehicle and serves its endpoints.
+
+    Constructing it builds the simulation and the protocol cores but opens nothing; the
+    autopilot's boot time is the clock's time at construction.
+
+    Args:
+        config: the physics and sensor configuration.
+        clock: the clock to run on (wall clock for real time, virtual for lockstep).
+        endpoints: ports and autopilot settings; defaults if omitted.
+        serve: open the UDP/TCP servers in :meth:`run`; False for in-process use with
+            :meth:`memory_link` only.
+        rc_receiver: simulate an RC receiver feeding neutral sticks (no pilot-input failsafe).
+    """
+
+    def __init__(
+        self,
+        config: SimConfig,
+        clock: Clock,
+        *,
+        endpoints: EndpointsConfig | None = None,
+        serve: bool = True,
+        rc_receiver: bool = False,
+    ) -> None:
+        self.config = config
+        self.endpoints_config = ep = endpoints or EndpointsConfig()
+        self._clock = clock
+        self._serve = serve
+        self.sim = Simulation(config)
+        self.autopilot = ArduSubEmulator(
+            self.sim,
+            ep.autopilot,
+            ground_pressure_pa=config.tank.atmospheric_pressure_pa,
+            boot_time=clock.now(),
+            rc_receiver=rc_receiver,
+        )
+        self.ping1d = Ping1DDevice(self.sim, seed=config.seed)
+        self.ping360 = Ping360Device(self.sim, speed_of_sound=1500.0)
+        self.endpoints: dict[str, CoreEndpoint] = {
+            "mavlink": CoreEndpoint("mavlink", self.autopilot, clock),
+            "ping1d": CoreEndpoint("ping1d", self.ping1d, clock),
+            "ping360": CoreEndpoint("ping360", self.ping360, clock),
+        }
+        steps = max(1, round(1.0 / ep.loop_rate_hz / self.sim.physics_dt))
+        self.frame_dt = steps * self.sim.physics_dt
+        self._udp: dict[str, UdpCoreServer] = {}
+        self._tcp: TcpCoreServer | None = None
+        self._pairs: list[MemoryDatagramPair] = []
+        self._stop = asyncio.Event()
+        self._frames = 0
+        self._steps = 0
+        self._overruns = 0
+        self._lateness: collections.deque[float] = collections.deque(maxlen=_LATENESS_SAMPLES)
+        self._busy: collections.deque[float] = collections.deque(maxlen=_LATENESS_SAMPLES)
+
+    # -- wiring --------------------------------------------------------------------------
+
+    def memory_link(self, name: EndpointName) -> MemoryDatagramEnd:
+        """A new in-memory datagram link to endpoint ``name``; returns the app's end.
+
+        The app end's ``send`` feeds the core synchronously and replies queue on its ``recv``,
+        so in-process lockstep needs no sockets and no extra tasks.
+        """
+        pair = MemoryDatagramPair()
+        endpoint = self.endpoints[name]
+        pair.sim.set_handler(lambda data: endpoint.receive(data, pair))
+        endpoint.attach(_SendTo(pair.sim))
+        self._pairs.append(pair)
+        return pair.app
+
+    @property
+    def addresses(self) -> dict[str, tuple[str, int]]:
+        """Bound addresses of the open servers: ``mavlink``, ``mavlink_tcp``, ``ping1d``..."""
+        out = {name: addr for name, srv in self._udp.items() if (addr := srv.address)}
+        if self._tcp is not None and (addr := self._tcp.address):
+            out["mavlink_tcp"] = addr
+        return out
+
+    def stats(self) -> FrameStats:
+        """Frame counters and the recent wake-up lateness samples."""
+        return FrameStats(
+            self._frames, self._steps, self._overruns, tuple(self._lateness), tuple(self._busy)
+        )
+
+    def stop(self) -> None:
+        """Ask :meth:`run` to finish (safe to call from a signal handler)."""
+        self._stop.set()
+
+    # -- running -------------------------------------------------------------------------
+
+    async def _open(self) -> None:
+        ep = self.endpoints_config
+        loop = asyncio.get_running_loop()
+        ports = {
+            "mavlink": ep.mavlink_udp_port,
+            "ping1d": ep.ping1d_port,
+            "ping360": ep.ping360_port,
+        }
+        targets = tuple(_host_port(t) for t in ep.mavlink_udp_out)
+        for name, port in ports.items():
+            if port is None:
+                continue
+            server = UdpCoreServer(
+                self.endpoints[name],
+                self._clock,
+                peer_timeout=ep.peer_timeout,
+                targets=targets if name == "mavlink" else (),
+            )
+            await loop.create_datagram_endpoint(
+                _factory(server), local_addr=(ep.bind_address, port)
+            )
+            self._udp[name] = server
+        if ep.mavlink_tcp_port is not None:
+            self._tcp = TcpCoreServer(self.endpoints["mavlink"])
+            await self._tcp.start(ep.bind_address, ep.mavlink_tcp_port)
+
+    async def _close(self) -> None:
+        for server in self._udp.values():
+            server.close()
+        self._udp.clear()
+        if self._tcp is not None:
+            await self._tcp.close()
+            self._tcp = None
+
+    def _frame(self, now: float, t0: float) -> None:
+        physics_dt = self.sim.physics_dt
+        target = math.floor((now - t0) / physics_dt + 1e-6)
+        n = target - self._steps
+        if n > _MAX_CATCH_UP:
+            self._overruns += 1
+            self._steps += n - _MAX_CATCH_UP  # give up on lost time rather than spiral
+            n = _MAX_CATCH_UP
+        if n > 0:
+            self.sim.step(n)
+            self._steps += n
+        self.autopilot.tick(now)
+        self.ping1d.tick(now)
+        self.ping360.tick(now)
+        for endpoint in self.endpoints.values():
+            endpoint.flush()
+        self._frames += 1
+
+    async def _loop(self, ready: asyncio.Event | None) -> None:
+        clock = self._clock
+        t0 = clock.now()
+        self._frame(t0, t0)
+        if ready is not None:
+            ready.set()
+        frame = 0
+        # epoll rounds timeouts up to whole milliseconds, so wall-clock sleeps wake ~1 ms late;
+        # asking ~1 ms early centres the wake-ups on the schedule (virtual time is exact)
+        early = 0.0 if isinstance(clock, VirtualClock) else _WAKE_EARLY
+        while True:
+            frame += 1
+            deadline = t0 + frame * self.frame_dt
+            await clock.sleep_until(deadline - early)
+            now = clock.now()
+            self._lateness.append(now - deadline)
+            began = time.perf_counter()
+            self._frame(max(now, deadline), t0)
+            self._busy.append(time.perf_counter() - began)
+
+    async def _wait_stop(self) -> None:
+        await self._stop.wait()
+        raise _StopRequestedError
+
+    async def run(self, ready: asyncio.Event | None = None) -> None:
+        """Serve until :meth:`stop`; ``ready`` is set once the servers listen and frame 0 ran.
+
+        Raises:
+            OSError: a server port cannot be bound.
+        """
+        try:
+            if self._serve:
+                await self._open()
+            async with asyncio.TaskGroup() as tg:
+                tg.create_task(self._loop(ready), name="sim.loop")
+                tg.create_task(self._wait_stop(), name="sim.stop")
+        except* _StopRequestedError:
+            pass
+        finally:
+            await self._close()
+            for pair in self._pairs:
+                pair.app.close()
+
+
+class _SendTo:
+    # sink adapter: what the core emits leaves through the sim end of a memory pair
+    __slots__ = ("_end",)
+
+    def __init__(self, end: MemoryDatagramEnd) -> None:
+        self._end = end
+
+    def deliver(self, data: bytes) -> None:
+        # the app closed its end: datagrams are lost, as on a closed socket
+        with contextlib.suppress(ConnectionError):
+            self._end.send_nowait(data)
+
+
+def _factory(server: UdpCoreServer) -> Callable[[], UdpCoreServer]:
+    return lambda: server
+
+
+def _host_port(text: str) -> tuple[str, int]:
+    host, _, port = text.rpartition(":")
+    return host or "127.0.0.1", int(port)
