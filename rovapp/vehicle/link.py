@@ -1,0 +1,362 @@
+"""The pymavlink backend on asyncio: one connection, its heartbeat, commands and fan-out.
+
+:class:`VehicleLink` is an async context manager. Entering it opens the transport (or takes an
+injected one) and starts three named tasks it owns: ``vehicle.link.reader`` (decode, dispatch,
+publish), ``vehicle.link.heartbeat`` (our 1 Hz HEARTBEAT) and ``vehicle.link.monitor``
+(autopilot heartbeat loss, stream requests on every link-up). Leaving it cancels and awaits
+them and closes the transport. The output stage runs *inside* the ``async with`` so that on
+shutdown its neutral frames and disarm still have a live reader to collect the ACK.
+
+Telemetry is decoded once and fanned out on the bus (``Topics.TELEMETRY``, ``Topics.ATTITUDE``,
+``Topics.VEHICLE``): one subscription per stream, however many consumers.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+from collections import deque
+from collections.abc import Callable, Coroutine
+from types import TracebackType
+from typing import Any, TypeVar
+
+import structlog
+
+from rovapp.bus import Bus
+from rovapp.clock import Clock
+from rovapp.messages import Attitude, MavlinkTelemetry, Topics, VehicleStatus
+from rovapp.vehicle.commands import LinkCommands
+from rovapp.vehicle.config import VehicleConfig
+from rovapp.vehicle.errors import CommandTimeoutError
+from rovapp.vehicle.session import (
+    AutopilotState,
+    MavlinkSession,
+    message_id,
+    numeric_fields,
+)
+from rovapp.vehicle.transports import (
+    TcpTransport,
+    Transport,
+    TransportClosedError,
+    UdpTransport,
+    open_transport,
+)
+
+__all__ = ["VehicleLink", "wait_with_clock"]
+
+T = TypeVar("T")
+
+_MONITOR_PERIOD_S = 0.1
+
+
+async def wait_with_clock(fut: asyncio.Future[T], timeout_s: float, clock: Clock) -> T | None:
+    """Wait for ``fut`` at most ``timeout_s`` of ``clock`` time; ``None`` on timeout.
+
+    ``asyncio.wait_for`` would time out on the loop's wall clock, which never moves under a
+    :class:`~rovapp.clock.VirtualClock`; this races the future against a clock sleep instead.
+    """
+    if fut.done():
+        return fut.result()
+    sleeper: asyncio.Future[None] = asyncio.ensure_future(clock.sleep(timeout_s))
+    try:
+        waiting: set[asyncio.Future[Any]] = {fut, sleeper}
+        await asyncio.wait(waiting, return_when=asyncio.FIRST_COMPLETED)
+    finally:
+        sleeper.cancel()
+        with contextlib.suppress(asyncio.CancelledError):
+            await sleeper
+    return fut.result() if fut.done() and not fut.cancelled() else None
+
+
+class VehicleLink(LinkCommands):
+    """The MAVLink connection to ArduSub.
+
+    Args:
+        config: the ``[vehicle]`` section.
+        bus: where status and telemetry are published.
+        clock: time source for every timeout and rate.
+        transport: an already open transport (tests, lockstep); default: open
+            ``config.connection`` on entry.
+        log: a structlog logger (default: ``rovapp.vehicle``).
+    """
+
+    def __init__(
+        self,
+        config: VehicleConfig,
+        bus: Bus,
+        clock: Clock,
+        *,
+        transport: Transport | None = None,
+        log: Any = None,
+    ) -> None:
+        self.config = config
+        self.bus = bus
+        self.clock = clock
+        self.log = log if log is not None else structlog.get_logger("rovapp.vehicle")
+        self.session = MavlinkSession(
+            source_system=config.source_system,
+            source_component=config.source_component,
+            target_system=config.target_system,
+            target_component=config.target_component,
+            heartbeat_timeout_s=config.heartbeat_timeout_s,
+            silence_timeout_s=config.silence_timeout_s,
+        )
+        # Resolved once here so a misspelt stream name fails before anything is opened.
+        self._stream_ids = {name: message_id(name) for name in config.streams}
+        self._telemetry = frozenset(config.telemetry)
+        self._transport = transport
+        self._owned: UdpTransport | TcpTransport | None = None
+        self._tasks: set[asyncio.Task[None]] = set()
+        self._acks: dict[int, asyncio.Future[int]] = {}
+        self._command_locks: dict[int, asyncio.Lock] = {}
+        self._heartbeat_waiters: list[asyncio.Future[None]] = []
+        self.statustext: deque[tuple[float, int, str]] = deque(maxlen=50)
+        self._was_up = False
+        self.link_losses = 0
+        self.streams_requested = 0
+        self.sent_frames = 0
+
+    # -- lifecycle ------------------------------------------------------------------------------
+    name = "vehicle.link"
+
+    async def run(self, ready: asyncio.Event | None = None) -> None:
+        """Service form (``rovapp.app``): open, ``ready`` at the first HEARTBEAT, close on cancel.
+
+        On cancellation the link lingers up to ``command_timeout_s`` (wall time) while a
+        command is still waiting for its ACK, so an output stage cancelled at the same moment
+        can still see its disarm acknowledged.
+        """
+        async with self:
+            try:
+                while not self.link_up:
+                    await self._next_heartbeat(1.0)
+                if ready is not None:
+                    ready.set()
+                await asyncio.Event().wait()  # until cancelled
+            finally:
+                await self._linger()
+
+    async def _linger(self) -> None:
+        # Two scheduling passes: an output stage cancelled in the same step as this task gets
+        # to send its neutral frames and disarm (and register the disarm's ACK) first.
+        for _ in range(2):
+            with contextlib.suppress(asyncio.CancelledError):
+                await asyncio.sleep(0)
+        pending = [fut for fut in self._acks.values() if not fut.done()]
+        if pending:
+            with contextlib.suppress(asyncio.CancelledError):
+                await asyncio.wait(pending, timeout=self.config.command_timeout_s)
+
+    async def __aenter__(self) -> VehicleLink:
+        if self._transport is None:
+            self._owned = await open_transport(self.config.connection)
+            self._transport = self._owned
+        self._spawn(self._reader(), "vehicle.link.reader")
+        self._spawn(self._heartbeat_loop(), "vehicle.link.heartbeat")
+        self._spawn(self._monitor(), "vehicle.link.monitor")
+        return self
+
+    async def __aexit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        await self.aclose()
+
+    async def aclose(self) -> None:
+        """Stop the link's tasks and close the transport it opened. Idempotent."""
+        tasks = list(self._tasks)
+        for task in tasks:
+            task.cancel()
+        for task in tasks:
+            with contextlib.suppress(asyncio.CancelledError):
+                await task
+        self._tasks.clear()
+        for ack in self._acks.values():
+            ack.cancel()
+        for waiter in self._heartbeat_waiters:
+            waiter.cancel()
+        if self._owned is not None:
+            await self._owned.aclose()
+            self._owned = None
+
+    def _spawn(self, coro: Coroutine[Any, Any, None], name: str) -> None:
+        task = asyncio.create_task(coro, name=name)
+        self._tasks.add(task)
+        task.add_done_callback(self._task_done)
+
+    def _task_done(self, task: asyncio.Task[None]) -> None:
+        self._tasks.discard(task)
+        if not task.cancelled() and task.exception() is not None:
+            self.log.error(
+                "vehicle task failed", task=task.get_name(), error=repr(task.exception())
+            )
+
+    # -- state ----------------------------------------------------------------------------------
+    @property
+    def link_up(self) -> bool:
+        """True while the autopilot's HEARTBEAT is fresh."""
+        return self.session.link_up(self.clock.now())
+
+    @property
+    def autopilot(self) -> AutopilotState | None:
+        """The last autopilot HEARTBEAT's content."""
+        return self.session.autopilot
+
+    def status(self) -> VehicleStatus:
+        """The current :class:`VehicleStatus` (also published on ``Topics.VEHICLE``)."""
+        state = self.session.autopilot
+        now = self.clock.now()
+        if state is None:
+            return VehicleStatus(now, False, "UNKNOWN", -1, False)
+        return VehicleStatus(now, state.armed, state.mode, state.custom_mode, self.link_up)
+
+    async def wait_heartbeat(self, timeout_s: float) -> AutopilotState:
+        """Wait until an autopilot HEARTBEAT has been seen (returns at once if it was).
+
+        Raises:
+            CommandTimeoutError: none within ``timeout_s``.
+        """
+        deadline = self.clock.now() + timeout_s
+        while not self.link_up:
+            remaining = deadline - self.clock.now()
+            if remaining <= 0 or not await self._next_heartbeat(remaining):
+                raise CommandTimeoutError("autopilot HEARTBEAT", timeout_s, 1)
+        state = self.session.autopilot
+        assert state is not None
+        return state
+
+    # -- sending --------------------------------------------------------------------------------
+    async def send(self, data: bytes) -> None:
+        """Send raw bytes on the link.
+
+        Raises:
+            TransportClosedError: the transport is closed.
+        """
+        if self._transport is None:
+            raise TransportClosedError("vehicle link not open")
+        await self._transport.send(data)
+        self.sent_frames += 1
+
+    async def send_rc_override(self, channels: list[int]) -> None:
+        """Send one RC_CHANNELS_OVERRIDE (8-18 values, 65535 = untouched)."""
+        await self.send(self.session.rc_override(channels))
+
+    async def command(
+        self,
+        what: str,
+        command_id: int,
+        build: Callable[[int], bytes],
+        *,
+        timeout_s: float | None = None,
+        retries: int | None = None,
+    ) -> int:
+        """Send a command built by ``build(confirmation)`` until its COMMAND_ACK arrives.
+
+        Returns:
+            The MAV_RESULT code of the ACK.
+
+        Raises:
+            CommandTimeoutError: no ACK after ``1 + retries`` sends.
+        """
+        timeout_s = self.config.command_timeout_s if timeout_s is None else timeout_s
+        retries = self.config.command_retries if retries is None else retries
+        lock = self._command_locks.setdefault(command_id, asyncio.Lock())
+        async with lock:
+            loop = asyncio.get_running_loop()
+            for attempt in range(retries + 1):
+                fut: asyncio.Future[int] = loop.create_future()
+                self._acks[command_id] = fut
+                try:
+                    # MAVLink: confirmation counts the retransmissions of the same command.
+                    await self.send(build(min(attempt, 255)))
+                    result = await wait_with_clock(fut, timeout_s, self.clock)
+                finally:
+                    if self._acks.get(command_id) is fut:
+                        del self._acks[command_id]
+                if result is not None:
+                    return result
+                self.log.warning("no COMMAND_ACK", what=what, attempt=attempt + 1)
+        raise CommandTimeoutError(what, timeout_s, retries + 1)
+
+    async def _next_heartbeat(self, timeout_s: float) -> bool:
+        fut: asyncio.Future[None] = asyncio.get_running_loop().create_future()
+        self._heartbeat_waiters.append(fut)
+        try:
+            await wait_with_clock(fut, timeout_s, self.clock)
+        finally:
+            with contextlib.suppress(ValueError):
+                self._heartbeat_waiters.remove(fut)
+        return fut.done() and not fut.cancelled()
+
+    # -- tasks ----------------------------------------------------------------------------------
+    async def _reader(self) -> None:
+        assert self._transport is not None
+        while True:
+            try:
+                data = await self._transport.recv()
+            except ConnectionError:  # TransportClosedError, or the simulator's memory end closing
+                self.log.warning("vehicle transport closed")
+                return
+            now = self.clock.now()
+            for msg in self.session.receive(data, now):
+                self._dispatch(msg, now)
+
+    def _dispatch(self, msg: Any, now: float) -> None:
+        kind = msg.get_type()
+        if kind == "HEARTBEAT":
+            if self.session.autopilot is not None and self.session.autopilot.stamp == now:
+                self.bus.publish(Topics.VEHICLE, self.status())
+                waiters, self._heartbeat_waiters = self._heartbeat_waiters, []
+                for fut in waiters:
+                    if not fut.done():
+                        fut.set_result(None)
+        elif kind == "COMMAND_ACK":
+            if self.session.is_ack_for_us(msg):
+                ack = self._acks.get(int(msg.command))
+                if ack is not None and not ack.done():
+                    ack.set_result(int(msg.result))
+        elif kind == "STATUSTEXT":
+            self.statustext.append((now, int(msg.severity), str(msg.text)))
+            self.log.info("autopilot says", severity=int(msg.severity), text=str(msg.text))
+        elif kind == "ATTITUDE":
+            self.bus.publish(Topics.ATTITUDE, Attitude(now, msg.roll, msg.pitch, msg.yaw))
+        if kind in self._telemetry:
+            self.bus.publish(Topics.TELEMETRY, MavlinkTelemetry(now, kind, numeric_fields(msg)))
+
+    async def _heartbeat_loop(self) -> None:
+        period = 1.0 / self.config.heartbeat_rate_hz
+        next_t = self.clock.now()
+        while True:
+            try:
+                await self.send(self.session.heartbeat())
+            except ConnectionError:
+                return
+            next_t += period
+            await self.clock.sleep_until(next_t)
+
+    async def _monitor(self) -> None:
+        while True:
+            up = self.link_up
+            if up != self._was_up:
+                self._was_up = up
+                self.bus.publish(Topics.VEHICLE, self.status())
+                if up:
+                    self.log.info("autopilot link up", autopilot=repr(self.session))
+                    if self._stream_ids:
+                        # ArduSub forgets SET_MESSAGE_INTERVAL on reboot: ask on every link-up.
+                        self._spawn(self._request_streams_task(), "vehicle.link.streams")
+                else:
+                    self.link_losses += 1
+                    self.log.error(
+                        "autopilot heartbeat lost", timeout_s=self.config.heartbeat_timeout_s
+                    )
+            await self.clock.sleep(_MONITOR_PERIOD_S)
+
+    async def _request_streams_task(self) -> None:
+        with contextlib.suppress(ConnectionError):
+            await self.request_streams()
+
+    def __repr__(self) -> str:
+        return f"<VehicleLink {self.config.connection} up={self.link_up} {self.session!r}>"

@@ -1,0 +1,287 @@
+"""The output stage: the one task that commands the thrusters, at a fixed rate, with a watchdog.
+
+Every cycle it takes the newest :class:`~rovapp.messages.FusedCommand` from the bus. If that
+command is younger than ``watchdog_s`` it is converted to RC channels, otherwise neutral is sent
+(a dead arbiter can never leave the vehicle running on its last command). However the task ends
+— normal stop, an exception anywhere in the loop, cancellation, or loss of the autopilot's
+HEARTBEAT — it sends ``stop_neutral_frames`` neutral frames and then disarms.
+
+The neutral frames are written before the stop sequence's first suspension point, so even a
+second cancellation arriving during the stop cannot prevent them from leaving (UDP and in-memory
+sends never suspend); only the disarm, which waits for its ACK, can be cut short.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import math
+from typing import Any, Protocol
+
+import structlog
+
+from rovapp.bus import Bus
+from rovapp.clock import Clock
+from rovapp.messages import FusedCommand, Topics
+from rovapp.vehicle.config import DofOutputConfig, OutputConfig
+from rovapp.vehicle.errors import CommandRejectedError, CommandTimeoutError, VehicleLinkLostError
+from rovapp.vehicle.link import VehicleLink
+from rovapp.vehicle.session import AutopilotState
+
+__all__ = [
+    "ARDUSUB_SIGN",
+    "NEUTRAL_PWM",
+    "UNTOUCHED",
+    "OutputLink",
+    "OutputStage",
+    "OutputWriter",
+    "RcOverrideWriter",
+    "command_to_channels",
+    "dof_pwm",
+    "neutral_channels",
+]
+
+#: PWM of a centred stick / stopped thruster, µs.
+NEUTRAL_PWM = 1500
+#: RC_CHANNELS_OVERRIDE value meaning "leave this channel alone".
+UNTOUCHED = 65535
+
+
+#: Sign from the body-frame command (FRD: +surge forward, +sway right, +heave *down*, +yaw
+#: clockwise seen from above) to the ArduSub stick. Only heave flips: ArduSub's throttle ch3
+#: above 1500 means *up* (contract: ch3=1800 ascends, ch3=1300 descends).
+ARDUSUB_SIGN: dict[str, int] = {"surge": 1, "sway": 1, "heave": -1, "yaw": 1}
+
+
+def dof_pwm(value: float, dof: DofOutputConfig, cfg: OutputConfig, sign: int = 1) -> int:
+    """PWM for one degree of freedom: ``1500 ± span·clamp(gain·value)``, then the PWM clamps."""
+    if math.isnan(value):  # NaN from a broken controller must not reach a thruster
+        value = 0.0
+    u = sign * max(-1.0, min(1.0, dof.gain * value))
+    if dof.reversed:
+        u = -u
+    pwm = round(NEUTRAL_PWM + u * dof.span_us)
+    return max(cfg.pwm_min, min(cfg.pwm_max, pwm))
+
+
+def _dofs(cfg: OutputConfig) -> tuple[tuple[str, DofOutputConfig], ...]:
+    return (("surge", cfg.surge), ("sway", cfg.sway), ("heave", cfg.heave), ("yaw", cfg.yaw))
+
+
+def neutral_channels(cfg: OutputConfig) -> list[int]:
+    """18 override values: 1500 on the four driven channels, 65535 everywhere else."""
+    channels = [UNTOUCHED] * 18
+    for _, dof in _dofs(cfg):
+        channels[dof.channel - 1] = NEUTRAL_PWM
+    return channels
+
+
+def command_to_channels(cmd: FusedCommand, cfg: OutputConfig) -> list[int]:
+    """18 override values for ``cmd`` (ArduSub: ch5 forward, ch6 lateral, ch3 throttle, ch4 yaw).
+
+    ``cmd.heave`` is positive *down* (body FRD, the depth behaviour's convention), so heave +1
+    becomes ch3 = 1100 (full down thrust); see :data:`ARDUSUB_SIGN`.
+    """
+    channels = [UNTOUCHED] * 18
+    for name, dof in _dofs(cfg):
+        channels[dof.channel - 1] = dof_pwm(float(getattr(cmd, name)), dof, cfg, ARDUSUB_SIGN[name])
+    return channels
+
+
+class OutputLink(Protocol):
+    """What the output stage needs from a link (``VehicleLink`` or ``MavsdkLink``)."""
+
+    @property
+    def link_up(self) -> bool:
+        """True while the autopilot's HEARTBEAT is fresh."""
+        ...
+
+    @property
+    def autopilot(self) -> AutopilotState | None:
+        """The last known autopilot state."""
+        ...
+
+    async def disarm(
+        self,
+        *,
+        force: bool = False,
+        confirm: bool = True,
+        timeout_s: float | None = None,
+        retries: int | None = None,
+    ) -> None:
+        """Disarm the vehicle."""
+        ...
+
+
+class OutputWriter(Protocol):
+    """Turns a command (or neutral) into frames on the link."""
+
+    async def write(self, cmd: FusedCommand) -> None:
+        """Send the frames for ``cmd``."""
+        ...
+
+    async def neutral(self) -> None:
+        """Send the frames that stop every thruster."""
+        ...
+
+
+class RcOverrideWriter:
+    """The standard writer: RC_CHANNELS_OVERRIDE from the GCS sysid; ArduSub does the mixing."""
+
+    def __init__(self, link: VehicleLink, cfg: OutputConfig) -> None:
+        self._link = link
+        self._cfg = cfg
+        self._neutral = neutral_channels(cfg)
+        self.last: list[int] = list(self._neutral)
+
+    async def write(self, cmd: FusedCommand) -> None:
+        """Send the override for ``cmd``."""
+        self.last = command_to_channels(cmd, self._cfg)
+        await self._link.send_rc_override(self.last)
+
+    async def neutral(self) -> None:
+        """Send 1500 on the driven channels."""
+        self.last = list(self._neutral)
+        await self._link.send_rc_override(self.last)
+
+
+class OutputStage:
+    """The fixed-rate sender with watchdog and neutral-then-disarm on every exit.
+
+    Args:
+        link: the open vehicle link (pymavlink or MAVSDK backend).
+        bus: where :data:`Topics.FUSED` commands come from.
+        clock: the rate and the command ages are measured on it.
+        config: rates, clamps, channel map.
+        writer: how commands become frames (default :class:`RcOverrideWriter`).
+        log: a structlog logger.
+    """
+
+    def __init__(
+        self,
+        link: OutputLink,
+        bus: Bus,
+        clock: Clock,
+        config: OutputConfig,
+        *,
+        writer: OutputWriter | None = None,
+        log: Any = None,
+    ) -> None:
+        self.link = link
+        self.bus = bus
+        self.clock = clock
+        self.config = config
+        if writer is None:
+            if not isinstance(link, VehicleLink):
+                raise TypeError("only VehicleLink has a default writer; pass writer=")
+            writer = RcOverrideWriter(link, config)
+        self.writer: OutputWriter = writer
+        self.log = log if log is not None else structlog.get_logger("rovapp.vehicle.output")
+        self.frames = 0
+        self.neutral_frames = 0
+        self.watchdog_trips = 0
+        self.stopped_because: str | None = None
+        self._stop = asyncio.Event()
+        self._latched = False
+        self._disarmed = False
+
+    name = "vehicle.output"
+
+    def request_stop(self) -> None:
+        """Ask :meth:`run` to finish after its current cycle (neutral, then disarm)."""
+        self._stop.set()
+
+    @property
+    def latched(self) -> bool:
+        """True once :meth:`safe_stop` ran: every later cycle sends neutral, whatever comes."""
+        return self._latched
+
+    async def safe_stop(self) -> None:
+        """Latch neutral, send it, then disarm; safe to call at any time, from any task.
+
+        The run loop keeps going (sending neutral each cycle) until it is cancelled or stopped;
+        its own exit then skips the disarm if this one succeeded.
+        """
+        self._latched = True
+        await self._safe_stop("safe_stop() called")
+
+    def _fresh(self, cmd: FusedCommand | None, now: float) -> bool:
+        return cmd is not None and 0.0 <= now - cmd.stamp <= self.config.watchdog_s
+
+    async def run(self, ready: asyncio.Event | None = None) -> None:
+        """Send at ``rate_hz`` until stopped, cancelled, or the autopilot link is lost.
+
+        Raises:
+            VehicleLinkLostError: the autopilot HEARTBEAT stopped after having been seen (after the
+                neutral frames and the disarm attempt).
+        """
+        sub = self.bus.latest(Topics.FUSED, "vehicle.output")
+        period = 1.0 / self.config.rate_hz
+        reason = "stop requested"
+        fresh_before = False
+        seen_link = False
+        try:
+            next_t = self.clock.now()
+            if ready is not None:
+                ready.set()
+            while not self._stop.is_set():
+                if self.link.link_up:
+                    seen_link = True
+                elif seen_link:
+                    reason = "autopilot heartbeat lost"
+                    raise VehicleLinkLostError("autopilot HEARTBEAT lost; sent neutral and disarm")
+                now = self.clock.now()
+                cmd = sub.peek()
+                fresh = self._fresh(cmd, now) and not self._latched
+                if fresh and cmd is not None:
+                    await self.writer.write(cmd)
+                else:
+                    if fresh_before:
+                        self.watchdog_trips += 1
+                        self.log.warning(
+                            "no fresh command: neutral", deadline_s=self.config.watchdog_s
+                        )
+                    await self.writer.neutral()
+                    self.neutral_frames += 1
+                fresh_before = fresh
+                self.frames += 1
+                next_t += period
+                # After an overrun (slow loop) restart the grid rather than burst to catch up.
+                next_t = max(next_t, self.clock.now())
+                await self.clock.sleep_until(next_t)
+        except asyncio.CancelledError:
+            reason = "cancelled"
+            raise
+        except VehicleLinkLostError:
+            raise
+        except Exception as exc:
+            reason = f"crash: {exc!r}"
+            raise
+        finally:
+            sub.close()
+            self.stopped_because = reason
+            await self._safe_stop(reason)
+
+    async def _safe_stop(self, reason: str) -> None:
+        self.log.warning("output stopping: neutral, then disarm", reason=reason)
+        try:
+            # Back to back: every frame is out before the first suspension point (UDP and memory
+            # sends never suspend), and repeats only guard against a lost datagram.
+            for _ in range(self.config.stop_neutral_frames):
+                await self.writer.neutral()
+                self.neutral_frames += 1
+        except ConnectionError:
+            self.log.error("transport closed before neutral could be sent")
+            return
+        state = self.link.autopilot
+        if not self.config.disarm_on_stop or state is None or self._disarmed:
+            return
+        # Disarm even when the last HEARTBEAT said disarmed: it may be up to 1 s old (an arm
+        # can be in flight), and ArduSub ACKs a disarm while disarmed with 0 and no side effect.
+        try:
+            try:
+                await self.link.disarm(confirm=False, timeout_s=0.2, retries=1)
+            except CommandRejectedError:
+                await self.link.disarm(force=True, confirm=False, timeout_s=0.2, retries=1)
+            self._disarmed = True
+        except (CommandRejectedError, CommandTimeoutError, ConnectionError) as exc:
+            self.log.error("disarm on stop failed", error=str(exc))
