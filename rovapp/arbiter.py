@@ -1,0 +1,301 @@
+"""The HNS high level: a fuzzy rule base that sets behaviour activations, and per-DOF fusion.
+
+Inputs are the behaviours' own errors (the yaw error of ``heading`` in degrees, the depth
+error of ``depth`` in metres, the smoothed corner probability of ``contour``). Each input has
+two soft terms, a low one and a high one (``small``/``large``, ``wall``/``corner``): the high
+term's membership ramps linearly from 0 at ``start`` to 1 at ``full`` (on ``|x|`` when
+``absolute``) and the low term is its complement. "Yaw error is large" therefore starts
+rising at 3° and is 0.5 at the paper's 5°.
+
+The rules are data (``[[arbiter.rules]]`` in config.toml), e.g. the paper's
+``IF yaw is large AND depth is small THEN depth and heading behaviour``::
+
+    [[arbiter.rules]]
+    if = { yaw = "large", depth = "small", contour = "wall" }
+    then = { heading = 1.0, depth = 1.0, edge = 0.3, cruise = 0.2 }
+
+A rule's strength is the product (or min) of its antecedent memberships; a behaviour's
+activation is the strength-weighted mean of the activations the rules give it (0 where a rule
+does not name it). A behaviour no rule names gets ``unruled_activation``. An input whose source
+has no value this cycle (inactive or starved) has membership ½ in both terms: unknown.
+
+Fusion adds the activation-weighted commands of the behaviours per degree of freedom and clips
+to [-1, 1]; commands older than ``max_command_age_s`` are dropped, never fused. Non-zero results
+are then mapped past ArduSub's stick dead zone (``stick_deadband``), because a command inside
+it moves nothing and a controller's fine corrections would be lost.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Literal
+
+from pydantic import ConfigDict, Field, field_validator, model_validator
+
+from rovapp.models import StrictModel
+from rovapp.messages import BehaviourCommand, Dof, FusedCommand
+
+__all__ = [
+    "Arbiter",
+    "ArbiterConfig",
+    "ArbiterInput",
+    "ArbiterResult",
+    "ArbiterRule",
+    "default_rules",
+]
+
+
+#: Fused values smaller than this are exactly zero (no thrust), not "just past the dead zone".
+_ZERO = 1e-3
+
+
+class ArbiterInput(StrictModel):
+    """One input variable of the rule base and its two soft terms."""
+
+    source: str = Field(min_length=1, description="behaviour whose error is this input")
+    terms: tuple[str, str] = Field(("small", "large"), description="(low term, high term)")
+    start: float = Field(description="value where the high term starts rising from 0")
+    full: float = Field(description="value where the high term reaches 1")
+    absolute: bool = Field(True, description="use |x| (errors) rather than x (probabilities)")
+
+    @model_validator(mode="after")
+    def _ordered(self) -> ArbiterInput:
+        if not self.full > self.start:
+            raise ValueError("full must be greater than start")
+        if self.terms[0] == self.terms[1]:
+            raise ValueError("the two terms need different names")
+        return self
+
+    def memberships(self, value: float | None) -> dict[str, float]:
+        """Membership of ``value`` in the (low, high) terms; ½ each when unknown."""
+        low, high = self.terms
+        if value is None or not math.isfinite(value):
+            return {low: 0.5, high: 0.5}
+        x = abs(value) if self.absolute else value
+        mu = min(1.0, max(0.0, (x - self.start) / (self.full - self.start)))
+        return {low: 1.0 - mu, high: mu}
+
+
+class ArbiterRule(StrictModel):
+    """IF <input is term AND ...> THEN <behaviour: activation, ...>."""
+
+    model_config = ConfigDict(frozen=True, extra="forbid", populate_by_name=True)
+
+    name: str | None = Field(None, description="label in the debug record (default: the IF part)")
+    if_: dict[str, str] = Field(alias="if", description="input name → term")
+    then: dict[str, float] = Field(description="behaviour name → activation in [0, 1]")
+
+    @model_validator(mode="after")
+    def _activations_in_range(self) -> ArbiterRule:
+        for behaviour, a in self.then.items():
+            if not 0.0 <= a <= 1.0:
+                raise ValueError(f"activation of {behaviour!r} must be in [0, 1], got {a}")
+        return self
+
+    @property
+    def label(self) -> str:
+        """The rule's name, or its antecedent written out."""
+        return self.name or " & ".join(f"{k}={v}" for k, v in sorted(self.if_.items()))
+
+
+#: The default 2³ table: (yaw, depth, contour) → activations of (heading, depth, edge, cruise).
+_DEFAULT_TABLE: tuple[tuple[tuple[str, str, str], tuple[float, float, float, float]], ...] = (
+    (("small", "small", "wall"), (1.0, 1.0, 1.0, 1.0)),
+    (("small", "small", "corner"), (1.0, 1.0, 0.6, 1.0)),
+    (("small", "large", "wall"), (1.0, 1.0, 1.0, 0.0)),
+    (("small", "large", "corner"), (1.0, 1.0, 0.6, 0.0)),
+    (("large", "small", "wall"), (1.0, 1.0, 0.4, 0.0)),
+    (("large", "small", "corner"), (1.0, 1.0, 0.4, 0.0)),
+    (("large", "large", "wall"), (1.0, 1.0, 0.4, 0.0)),
+    (("large", "large", "corner"), (1.0, 1.0, 0.4, 0.0)),
+)
+
+
+def default_rules() -> tuple[ArbiterRule, ...]:
+    """The default 2³ rule base (see docs/navigation.md for the reasoning behind each row).
+
+    Heading and depth are always on; the edge and cruise behaviours are throttled while the
+    yaw error is large (the paper's rule: large yaw error → depth and heading first), while the
+    depth is off and near a corner.
+    """
+    return tuple(
+        ArbiterRule.model_validate(
+            {
+                "if": dict(zip(("yaw", "depth", "contour"), terms, strict=True)),
+                "then": dict(zip(("heading", "depth", "edge", "cruise"), acts, strict=True)),
+            }
+        )
+        for terms, acts in _DEFAULT_TABLE
+    )
+
+
+def _default_inputs() -> dict[str, ArbiterInput]:
+    return {
+        "yaw": ArbiterInput(source="heading", start=3.0, full=7.0),
+        "depth": ArbiterInput(source="depth", start=0.05, full=0.25),
+        "contour": ArbiterInput(
+            source="contour", terms=("wall", "corner"), start=0.3, full=0.7, absolute=False
+        ),
+    }
+
+
+class ArbiterConfig(StrictModel):
+    """``[arbiter]``: inputs, the rule base and fusion limits."""
+
+    inputs: dict[str, ArbiterInput] = Field(default_factory=_default_inputs)
+    rules: tuple[ArbiterRule, ...] = Field(default_factory=default_rules, min_length=1)
+    t_norm: Literal["product", "min"] = Field("product", description="AND of the antecedents")
+    unruled_activation: float = Field(
+        1.0, ge=0, le=1, description="activation of behaviours no rule names"
+    )
+    min_activation: float = Field(
+        0.05, ge=0, le=1, description="below this a behaviour is deactivated (controller reset)"
+    )
+    max_command_age_s: float = Field(
+        2.5, gt=0, le=30, description="older behaviour commands are never fused"
+    )
+    stick_deadband: dict[Dof, float] = Field(
+        default_factory=lambda: {Dof.SWAY: 0.075, Dof.HEAVE: 0.075, Dof.YAW: 0.075},
+        description="per DOF: ArduSub's RC dead zone (30 of 400 µs); non-zero fused commands "
+        "of a feedback DOF are mapped past it. Surge is open loop (cruise) and left alone, so "
+        "a throttled cruise activation really stops. Empty if the output stage compensates",
+    )
+
+    @field_validator("stick_deadband")
+    @classmethod
+    def _deadband_range(cls, v: dict[Dof, float]) -> dict[Dof, float]:
+        if any(not 0.0 <= d < 0.5 for d in v.values()):
+            raise ValueError("dead bands must be within [0, 0.5)")
+        return v
+
+    @model_validator(mode="after")
+    def _rules_match_inputs(self) -> ArbiterConfig:
+        seen: set[tuple[tuple[str, str], ...]] = set()
+        for i, rule in enumerate(self.rules):
+            for var, term in rule.if_.items():
+                spec = self.inputs.get(var)
+                if spec is None:
+                    raise ValueError(
+                        f"rules[{i}]: unknown input {var!r} (inputs: {sorted(self.inputs)})"
+                    )
+                if term not in spec.terms:
+                    raise ValueError(f"rules[{i}]: {var} has terms {spec.terms}, not {term!r}")
+            key = tuple(sorted(rule.if_.items()))
+            if key in seen:
+                raise ValueError(f"rules[{i}]: duplicate antecedent {rule.label}")
+            seen.add(key)
+        return self
+
+    def missing_combinations(self) -> list[dict[str, str]]:
+        """Full antecedent combinations no rule covers (``rovapp`` warns about these)."""
+        names = sorted(self.inputs)
+        covered = {tuple(sorted(r.if_.items())) for r in self.rules if len(r.if_) == len(names)}
+        out = []
+        for combo in itertools.product(*(self.inputs[n].terms for n in names)):
+            key = tuple(zip(names, combo, strict=True))
+            if key not in covered:
+                out.append(dict(key))
+        return out
+
+
+@dataclass(frozen=True)
+class ArbiterResult:
+    """One evaluation of the rule base."""
+
+    inputs: dict[str, float | None]
+    rule_strengths: dict[str, float]
+    activations: dict[str, float]
+
+
+class Arbiter:
+    """Evaluates the rule base and fuses behaviour commands.
+
+    Args:
+        config: inputs, rules and limits.
+    """
+
+    def __init__(self, config: ArbiterConfig | None = None) -> None:
+        self.config = config if config is not None else ArbiterConfig()
+        self._ruled = sorted({b for r in self.config.rules for b in r.then})
+
+    @property
+    def ruled_behaviours(self) -> list[str]:
+        """Behaviours some rule sets the activation of."""
+        return list(self._ruled)
+
+    def evaluate(self, errors: Mapping[str, float | None]) -> ArbiterResult:
+        """Rule strengths and activations for this cycle.
+
+        Args:
+            errors: each behaviour's current error by behaviour name (``None``: unknown).
+
+        Returns:
+            The inputs used, each rule's strength and each ruled behaviour's activation.
+        """
+        cfg = self.config
+        inputs = {var: errors.get(spec.source) for var, spec in cfg.inputs.items()}
+        grades = {var: spec.memberships(inputs[var]) for var, spec in cfg.inputs.items()}
+        strengths: dict[str, float] = {}
+        sums = dict.fromkeys(self._ruled, 0.0)
+        total = 0.0
+        for rule in cfg.rules:
+            mus = [grades[var][term] for var, term in rule.if_.items()]
+            w = math.prod(mus) if cfg.t_norm == "product" else min(mus, default=1.0)
+            strengths[rule.label] = w
+            total += w
+            for behaviour in self._ruled:
+                sums[behaviour] += w * rule.then.get(behaviour, 0.0)
+        # With complementary terms and full coverage the strengths sum to 1; the division
+        # keeps partial rule bases meaningful. No rule firing at all: everything off.
+        activations = {b: (s / total if total > 0 else 0.0) for b, s in sums.items()}
+        return ArbiterResult(inputs, strengths, activations)
+
+    def activation(self, result: ArbiterResult, behaviour: str) -> float:
+        """The activation of ``behaviour`` in ``result`` (``unruled_activation`` if unnamed)."""
+        return result.activations.get(behaviour, self.config.unruled_activation)
+
+    def fuse(
+        self,
+        now: float,
+        commands: Sequence[BehaviourCommand],
+        activations: Mapping[str, float],
+    ) -> FusedCommand:
+        """Activation-weighted sum of the fresh commands per DOF, clipped to [-1, 1].
+
+        Args:
+            now: the current clock time.
+            commands: this cycle's behaviour commands.
+            activations: activation by behaviour name (missing: ``unruled_activation``).
+
+        Returns:
+            The fused command, stamped ``now``; a DOF no fresh command touches is 0.
+        """
+        totals = dict.fromkeys(Dof, 0.0)
+        for command in commands:
+            if now - command.stamp > self.config.max_command_age_s:
+                continue  # stale: never fused
+            a = activations.get(command.behaviour, self.config.unruled_activation)
+            for dof, value in command.command.items():
+                if math.isfinite(value):
+                    totals[dof] += a * value
+        clipped = {d: min(1.0, max(-1.0, v)) for d, v in totals.items()}
+        surge = self._past_deadband(Dof.SURGE, clipped[Dof.SURGE], 0.0)
+        out = {d: self._past_deadband(d, v, abs(surge)) for d, v in clipped.items()}
+        return FusedCommand(now, out[Dof.SURGE], out[Dof.SWAY], out[Dof.HEAVE], out[Dof.YAW])
+
+    def _past_deadband(self, dof: Dof, v: float, surge: float) -> float:
+        # ArduSub ignores sticks within its dead zone and the T200s do not turn there, so a
+        # small correction would do nothing; [-1, 1] is mapped onto the part outside it.
+        db = self.config.stick_deadband.get(dof, 0.0)
+        if dof is Dof.SWAY:
+            # Lateral sticks reach the thrusters unfiltered: their dead band is the ESCs',
+            # and the four horizontal thrusters already run past it when surging.
+            db = max(0.0, db - surge)
+        if db <= 0.0:
+            return v
+        if abs(v) < _ZERO:
+            return 0.0
+        return math.copysign(db + (1.0 - db) * abs(v), v)

@@ -1,0 +1,220 @@
+"""The control loop: mission → behaviours → arbiter → ``FusedCommand``, once per cycle.
+
+Every cycle, on the injected clock: the mission steps (phase, references); every active
+behaviour steps (a command, or nothing when starved); the arbiter evaluates its rule base on
+the behaviours' errors, giving each behaviour an activation; the fresh commands are fused per
+DOF, weighted by activation, and published on ``Topics.FUSED`` together with an
+``ArbiterDebug`` record; finally each behaviour is activated or deactivated for the next cycle.
+
+When the loop ends — the mission finished, cancellation, or an error — it publishes one neutral
+command on the way out so the output stage does not wait for its watchdog.
+"""
+
+from __future__ import annotations
+
+import asyncio
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import structlog
+from pydantic import Field
+
+from rovapp.arbiter import Arbiter, ArbiterConfig
+from rovapp.bus import Bus
+from rovapp.clock import Clock
+from rovapp.config import PluginInstance, StrictModel
+from rovapp.messages import ArbiterDebug, BehaviourCommand, FusedCommand, Topics
+from rovapp.mission import Mission, MissionConfig
+from rovapp.ops.watchdog import NULL_HEARTBEAT, Heartbeat
+from rovapp.plugins import Behaviour, PluginContext
+
+__all__ = ["ControlLoop", "NavigationConfig"]
+
+
+class NavigationConfig(StrictModel):
+    """The ``[arbiter]`` and ``[mission]`` sections of config.toml."""
+
+    arbiter: ArbiterConfig = Field(default_factory=ArbiterConfig)
+    mission: MissionConfig = Field(default_factory=MissionConfig)
+
+
+class ControlLoop:
+    """The HNS control loop; one task, ``run(ready)``.
+
+    Args:
+        bus: the event bus.
+        clock: the clock the loop ticks on.
+        mission: the mission (also the behaviours' references).
+        behaviours: the behaviour instances, stepped in this order.
+        arbiter: rule base and fusion.
+        rate_hz: control rate.
+        log: a structlog logger (default: a fresh one bound to ``control``).
+        heartbeat: called after every completed cycle (the systemd watchdog pinger).
+    """
+
+    def __init__(
+        self,
+        *,
+        bus: Bus,
+        clock: Clock,
+        mission: Mission,
+        behaviours: Sequence[Behaviour],
+        arbiter: Arbiter,
+        rate_hz: float = 20.0,
+        log: Any = None,
+        heartbeat: Heartbeat = NULL_HEARTBEAT,
+    ) -> None:
+        if rate_hz <= 0:
+            raise ValueError(f"rate_hz must be positive, got {rate_hz}")
+        self.bus = bus
+        self.clock = clock
+        self.mission = mission
+        self.behaviours = list(behaviours)
+        self.arbiter = arbiter
+        self.period = 1.0 / rate_hz
+        self.log = log if log is not None else structlog.get_logger("rovapp.control")
+        #: Called after every completed cycle: systemd's watchdog follows the loop itself.
+        self.heartbeat = heartbeat
+        self.cycles = 0
+        self.overruns = 0
+        #: Exceptions raised by each behaviour's step (its command is dropped that cycle).
+        self.faults: dict[str, int] = {b.name: 0 for b in self.behaviours}
+
+    @classmethod
+    def from_config(
+        cls,
+        navigation: NavigationConfig,
+        instances: Sequence[PluginInstance],
+        *,
+        bus: Bus,
+        clock: Clock,
+        rate_hz: float = 20.0,
+        services: Mapping[str, object] | None = None,
+        log: Any = None,
+        heartbeat: Heartbeat = NULL_HEARTBEAT,
+    ) -> ControlLoop:
+        """Build the mission, the behaviour plugins and the arbiter from configuration.
+
+        Args:
+            navigation: the ``[arbiter]`` and ``[mission]`` sections.
+            instances: the enabled ``[behaviours.*]`` tables (``LoadedConfig.behaviours``).
+            bus: the event bus.
+            clock: the clock.
+            rate_hz: control rate (``[app] control_rate_hz``).
+            services: extra shared objects for the plugins; ``mission`` is added here.
+            log: a structlog logger.
+            heartbeat: called after every cycle (the systemd watchdog).
+
+        Returns:
+            The loop, not yet running.
+        """
+        base_log = log if log is not None else structlog.get_logger("rovapp")
+        mission = Mission(navigation.mission, bus)
+        shared = {**(services or {}), "mission": mission}
+        behaviours = []
+        for inst in instances:
+            ctx = PluginContext(
+                inst.name,
+                bus,
+                clock,
+                base_log.bind(kind="behaviour", plugin=inst.name),
+                shared,
+            )
+            behaviours.append(inst.info.factory(inst.config, ctx))
+        return cls(
+            bus=bus,
+            clock=clock,
+            mission=mission,
+            behaviours=behaviours,
+            arbiter=Arbiter(navigation.arbiter),
+            rate_hz=rate_hz,
+            log=base_log.bind(kind="control"),
+            heartbeat=heartbeat,
+        )
+
+    async def prepare(self) -> None:
+        """Run each behaviour's ``prepare()`` (model loading: file I/O) in a worker thread."""
+        for behaviour in self.behaviours:
+            prepare = getattr(behaviour, "prepare", None)
+            if callable(prepare):
+                await asyncio.to_thread(prepare)
+
+    def _step_behaviour(self, behaviour: Behaviour, now: float) -> BehaviourCommand | None:
+        try:
+            return behaviour.step(now)
+        except Exception:
+            # A faulty behaviour must not stop the loop that keeps the vehicle safe: its
+            # command is dropped (as if starved), the fault is counted and logged.
+            self.faults[behaviour.name] = self.faults.get(behaviour.name, 0) + 1
+            self.log.exception("behaviour step failed", behaviour=behaviour.name)
+            return None
+
+    def cycle(self, now: float) -> FusedCommand:
+        """One control cycle at time ``now``; publishes and returns the fused command."""
+        self.mission.step(now)
+        commands = [c for b in self.behaviours if (c := self._step_behaviour(b, now)) is not None]
+        errors = {b.name: getattr(b, "error", None) for b in self.behaviours}
+        result = self.arbiter.evaluate(errors)
+        floor = self.arbiter.config.min_activation
+        activations = {b.name: self.arbiter.activation(result, b.name) for b in self.behaviours}
+        effective = {name: (a if a >= floor else 0.0) for name, a in activations.items()}
+        fused = self.arbiter.fuse(now, commands, effective)
+        if self.mission.finished:
+            fused = FusedCommand(now)
+        self.bus.publish(Topics.FUSED, fused)
+        self.bus.publish(
+            Topics.ARBITER_DEBUG,
+            ArbiterDebug(now, dict(result.rule_strengths), activations, fused),
+        )
+        for behaviour in self.behaviours:
+            if effective[behaviour.name] > 0.0:
+                behaviour.activate()
+            else:
+                behaviour.deactivate()
+        self.cycles += 1
+        return fused
+
+    name = "control.loop"
+
+    async def run(self, ready: asyncio.Event) -> None:
+        """Prepare, activate every behaviour, set ``ready`` and cycle until the mission ends.
+
+        Cancellation ends the loop too; either way one neutral command is published last.
+        """
+        await self.prepare()
+        missing = self.arbiter.config.missing_combinations()
+        if missing:
+            # Legal (their activations fall back to the other rules), but usually a typo.
+            self.log.warning("rule base does not cover every combination", missing=missing)
+        for behaviour in self.behaviours:
+            behaviour.activate()
+        ready.set()
+        deadline = self.clock.now()
+        try:
+            while True:
+                now = self.clock.now()
+                self.cycle(now)
+                self.heartbeat.heartbeat()
+                if self.mission.finished:
+                    self.log.info("mission finished", **_status_fields(self.mission, now))
+                    return
+                deadline += self.period
+                if deadline < self.clock.now():
+                    # Fell behind (a slow cycle): skip the missed ticks instead of bursting.
+                    self.overruns += 1
+                    deadline = self.clock.now()
+                await self.clock.sleep_until(deadline)
+        finally:
+            self.bus.publish(Topics.FUSED, FusedCommand(self.clock.now()))
+            for behaviour in self.behaviours:
+                behaviour.deactivate()
+
+
+def _status_fields(mission: Mission, now: float) -> dict[str, object]:
+    s = mission.status(now)
+    return {
+        "circuits": s.circuits_completed,
+        "planned": s.circuits_planned,
+        "aborted": s.aborted,
+        "reason": s.reason,
+    }
