@@ -1,0 +1,84 @@
+"""``rovapp status``: ask the running service what it is doing."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import socket
+import sys
+from pathlib import Path
+from typing import Any
+
+__all__ = ["query_status", "register", "run"]
+
+
+def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    """Add the ``status`` command."""
+    parser = sub.add_parser(
+        "status",
+        help="show the running service's mode, behaviours, mission and sensor health",
+        description="Ask the running rovapp service over its unix socket (in its runtime "
+        "directory, owner-only: run as the service user or with sudo) for mode, armed state, "
+        "active behaviours and activations, mission progress and each sensor's health. "
+        "Exit 1 if no service answers.",
+    )
+    parser.add_argument(
+        "--socket",
+        type=Path,
+        default=None,
+        metavar="PATH",
+        help="status socket (default: /run/rovapp/status.sock, then the per-user fallbacks)",
+    )
+    parser.add_argument("--json", action="store_true", help="print the raw JSON answer")
+    parser.add_argument(
+        "--timeout", type=float, default=3.0, metavar="S", help="give up after S seconds"
+    )
+    parser.set_defaults(handler=run)
+
+
+def query_status(path: Path, timeout: float = 3.0) -> dict[str, Any]:
+    """Send one status request to the socket at ``path`` and return the answer.
+
+    Raises:
+        OSError: nothing listens there (or it is not ours to ask).
+        ValueError: the answer is not JSON.
+    """
+    with socket.socket(socket.AF_UNIX, socket.SOCK_STREAM) as sock:
+        sock.settimeout(timeout)
+        sock.connect(str(path))
+        sock.sendall(b'{"request": "status"}\n')
+        chunks = []
+        while chunk := sock.recv(65536):
+            chunks.append(chunk)
+    answer = json.loads(b"".join(chunks))
+    if not isinstance(answer, dict):
+        msg = "status answer is not a JSON object"
+        raise ValueError(msg)
+    return answer
+
+
+def run(args: argparse.Namespace) -> int:
+    """Print the status (text or JSON); 1 when no service answers."""
+    from rovapp.ops.status import format_status, socket_candidates
+
+    paths = [args.socket] if args.socket is not None else socket_candidates()
+    problems = []
+    for path in paths:
+        try:
+            answer = query_status(path, args.timeout)
+        except PermissionError:
+            problems.append(f"{path}: permission denied (run as the rovapp user or with sudo)")
+            continue
+        except (OSError, ValueError) as exc:
+            if args.socket is not None or path.exists():
+                problems.append(f"{path}: {exc}")
+            continue
+        if args.json:
+            json.dump(answer, sys.stdout, indent=2, sort_keys=True)
+            print()
+        else:
+            sys.stdout.write(format_status(answer))
+        return 0 if "error" not in answer else 1
+    tried = "; ".join(problems) or "no status socket found at " + ", ".join(map(str, paths))
+    print(f"rovapp: no running service answered: {tried}", file=sys.stderr)
+    return 1

@@ -1,0 +1,180 @@
+"""The service entrypoint's ops layer: systemd notify, watchdog, status, recording, live view.
+
+:func:`build_ops` constructs the ops services from ``[ops]`` (no I/O); :func:`run_with_ops` runs
+them around :meth:`rovapp.app.App.run`:
+
+* ops services (status socket, recorder, live view) start **before** the app and stop **after**
+  it, the recorder last, bounded by ``[app.shutdown] logs_s`` — so the whole run, shutdown
+  included, is recorded and ``rovapp status`` answers while the vehicle starts up;
+* ``READY=1`` is sent once ``app.ready`` is set, i.e. every driver delivered data, the autopilot
+  link is up and the control loop started; ``STOPPING=1`` as soon as a stop is requested or the
+  app ends; ``STATUS=`` shows the phase and, while running, a one-line summary;
+* the :class:`~rovapp.ops.watchdog.WatchdogPinger` runs throughout but pings only on the control
+  loop's heartbeats (hand ``ops.watchdog`` to the control loop as its ``heartbeat``).
+"""
+
+from __future__ import annotations
+
+import asyncio
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+from rovapp.app import App, Service
+from rovapp.bus import Bus, Topic
+from rovapp.clock import Clock
+from rovapp.logs import get_logger
+from rovapp.ops.config import OpsConfig
+from rovapp.ops.notify import Notifier
+from rovapp.ops.status import StatusServer, default_socket_path, status_snapshot
+from rovapp.ops.watchdog import WatchdogPinger
+
+__all__ = ["Ops", "build_ops", "run_with_ops", "summary_line"]
+
+
+@dataclass
+class Ops:
+    """The constructed ops layer.
+
+    Attributes:
+        notifier: the systemd notifier (inert outside systemd).
+        watchdog: the heartbeat sink to give the control loop.
+        services: status server, recorder, live view — whichever are enabled, in start order.
+        status_period_s: seconds between ``STATUS=`` summaries while running.
+    """
+
+    notifier: Notifier
+    watchdog: WatchdogPinger
+    services: list[Service] = field(default_factory=list)
+    status_period_s: float = 10.0
+
+
+def build_ops(
+    config: OpsConfig,
+    bus: Bus,
+    clock: Clock,
+    *,
+    notifier: Notifier | None = None,
+    environ: Mapping[str, str] | None = None,
+    extra_topics: Sequence[Topic[Any]] = (),
+    mission_topic: Topic[Any] | None = None,
+) -> Ops:
+    """Construct the ops layer (constructors only, no I/O).
+
+    Args:
+        config: the ``[ops]`` section.
+        bus: the app's bus.
+        clock: the app's clock.
+        notifier: overrides the one built from ``environ`` (tests).
+        environ: environment to read ``NOTIFY_SOCKET``, ``WATCHDOG_USEC``, the systemd
+            directories from (default: ``os.environ``).
+        extra_topics: topics beyond :class:`~rovapp.messages.Topics` that may be recorded/shown.
+        mission_topic: the mission progress topic for ``rovapp status``.
+
+    Raises:
+        ConfigError: a recording or live topic name is unknown.
+    """
+    notifier = notifier if notifier is not None else Notifier.from_environ(environ)
+    services: list[Service] = []
+    if config.status.enabled:
+        path = default_socket_path(config.status.socket, environ)
+        services.append(StatusServer(bus, clock, path, mission_topic))
+    topics = [*extra_topics, *([mission_topic] if mission_topic is not None else [])]
+    if config.recording.enabled:
+        from rovapp.ops.recorder import Recorder, recording_directory  # noqa: PLC0415 - mcap only when used
+
+        directory = recording_directory(config.recording.directory, environ)
+        services.append(Recorder(bus, clock, config.recording, directory, extra_topics=topics))
+    if config.live.enabled:
+        from rovapp.ops.live import LiveView  # noqa: PLC0415 - foxglove only when used
+
+        services.append(LiveView(bus, clock, config.live, extra_topics=topics))
+    return Ops(notifier, WatchdogPinger(notifier, clock), services, config.status.status_period_s)
+
+
+def summary_line(snapshot: Mapping[str, Any]) -> str:
+    """A one-line status for ``systemctl status`` (``STATUS=``)."""
+    sensors = snapshot.get("sensors") or {}
+    ok = sum(1 for s in sensors.values() if s.get("state") == "ok")
+    active = ",".join(snapshot.get("behaviours", {}).get("active") or []) or "none"
+    armed = snapshot.get("armed")
+    return (
+        f"running: mode {snapshot.get('mode') or '?'}, "
+        f"{'armed' if armed else 'disarmed' if armed is not None else 'no heartbeat'}, "
+        f"sensors ok {ok}/{len(sensors)}, active {active}"
+    )
+
+
+async def _announce(app: App, stop: asyncio.Event, ops: Ops, status: StatusServer | None) -> None:
+    """READY=1 when the app is ready, periodic STATUS= while running."""
+    ready = asyncio.ensure_future(app.ready.wait())
+    stopped = asyncio.ensure_future(stop.wait())
+    try:
+        await asyncio.wait({ready, stopped}, return_when=asyncio.FIRST_COMPLETED)
+    finally:
+        ready.cancel()
+        stopped.cancel()
+    if stop.is_set():
+        return
+    ops.notifier.ready("running")
+    clock = app.clock
+    while True:
+        await clock.sleep(ops.status_period_s)
+        snap = (
+            status.snapshot() if status is not None else status_snapshot(app.bus, clock, {}, None)
+        )
+        ops.notifier.status(summary_line(snap))
+
+
+async def run_with_ops(app: App, stop: asyncio.Event, ops: Ops) -> int:
+    """Run ``app`` inside the ops layer; returns the app's exit status."""
+    log = get_logger("ops")
+    notifier = ops.notifier
+    limit = app.config.root.app.shutdown.logs_s
+    notifier.status("starting")
+    status = next((s for s in ops.services if isinstance(s, StatusServer)), None)
+    tasks: list[asyncio.Task[None]] = []
+    try:
+        async with asyncio.TaskGroup() as tg:
+            events = []
+            for svc in ops.services:
+                ready = asyncio.Event()
+                tasks.append(tg.create_task(_guarded(svc, ready, log), name=svc.name))
+                events.append(ready)
+            wd_ready = asyncio.Event()
+            tasks.append(tg.create_task(ops.watchdog.run(wd_ready), name=ops.watchdog.name))
+            async with asyncio.timeout(app.config.root.app.ready_timeout_s):
+                await asyncio.gather(*(e.wait() for e in [*events, wd_ready]))
+            announcer = tg.create_task(_announce(app, stop, ops, status), name="ops.announce")
+            stopping = tg.create_task(_stopping(stop, notifier), name="ops.stopping")
+            try:
+                code = await app.run(stop)
+            finally:
+                announcer.cancel()
+                if not stopping.done():
+                    stopping.cancel()
+                    notifier.stopping(f"stopping: {app.exit_reason or 'app ended'}")
+                # Recorder and live view stop last, so they capture the whole shutdown.
+                for task in reversed(tasks):
+                    task.cancel()
+                _, pending = await asyncio.wait(tasks, timeout=limit)
+                if pending:
+                    stuck = [t.get_name() for t in pending]
+                    log.error("shutdown_stage_timeout", stage="ops", stuck=stuck)
+    finally:
+        notifier.close()
+    return code
+
+
+async def _guarded(svc: Service, ready: asyncio.Event, log: Any) -> None:
+    """Run an ops service; its failure is logged, never allowed to cancel the vehicle's app."""
+    try:
+        await svc.run(ready)
+    except Exception as exc:  # an ops failure must not take the control path down with it
+        log.error("ops_service_failed", service=svc.name, error=repr(exc), exc_info=exc)
+        ready.set()  # start-up must not wait for a service that is gone
+
+
+async def _stopping(stop: asyncio.Event, notifier: Notifier) -> None:
+    await stop.wait()
+    notifier.stopping("stopping: stop requested")

@@ -1,0 +1,265 @@
+"""The status server: answers ``rovapp status`` over a unix socket, from the bus alone.
+
+Protocol: the client connects, sends one JSON line (``{"request": "status"}``), and reads one JSON
+line back; then the server closes the connection. The socket lives in the service's runtime
+directory with mode 0600, so only the service user (and root) may ask.
+
+Everything in the answer comes from bus topics — vehicle status, sensor health records, the
+arbiter's debug record and the mission topic when there is one — plus the bus's own per-topic
+statistics, so the server needs no reference to any other component.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import json
+import os
+import socket
+import stat
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+from rovapp.bus import Bus, Topic
+from rovapp.clock import Clock
+from rovapp.logs import get_logger
+from rovapp.messages import SensorHealth, Topics
+from rovapp.ops.encoding import to_jsonable
+
+__all__ = [
+    "PROTOCOL_VERSION",
+    "StatusServer",
+    "default_socket_path",
+    "format_status",
+    "socket_candidates",
+    "status_snapshot",
+]
+
+#: Bumped when a key of the answer changes meaning.
+PROTOCOL_VERSION = 1
+_MAX_REQUEST = 4096
+
+
+def socket_candidates(environ: Mapping[str, str] | None = None) -> list[Path]:
+    """Where the status socket may be, most specific first (the client tries each)."""
+    env = os.environ if environ is None else environ
+    out = []
+    if env.get("RUNTIME_DIRECTORY"):
+        # systemd may list several directories separated by ':'; ours is the first.
+        out.append(Path(env["RUNTIME_DIRECTORY"].split(":")[0]) / "status.sock")
+    out.append(Path("/run/rovapp/status.sock"))
+    if env.get("XDG_RUNTIME_DIR"):
+        out.append(Path(env["XDG_RUNTIME_DIR"]) / "rovapp" / "status.sock")
+    out.append(Path(f"/tmp/rovapp-{os.getuid()}/status.sock"))  # per-user dir, created 0700
+    return out
+
+
+def default_socket_path(configured: str = "", environ: Mapping[str, str] | None = None) -> Path:
+    """The path the server binds: configured, else the runtime directory, else a user dir."""
+    if configured:
+        return Path(configured)
+    env = os.environ if environ is None else environ
+    if env.get("RUNTIME_DIRECTORY"):
+        return socket_candidates(env)[0]
+    if env.get("XDG_RUNTIME_DIR"):
+        return Path(env["XDG_RUNTIME_DIR"]) / "rovapp" / "status.sock"
+    return Path(f"/tmp/rovapp-{os.getuid()}/status.sock")  # per-user dir, created 0700
+
+
+def status_snapshot(
+    bus: Bus,
+    clock: Clock,
+    health: Mapping[str, tuple[float, SensorHealth]],
+    mission_topic: Topic[Any] | None = None,
+    active_threshold: float = 1e-6,
+) -> dict[str, Any]:
+    """The status answer, built from the bus.
+
+    Args:
+        bus: the bus.
+        clock: the app's clock (ages are in its seconds).
+        health: the newest health record per sensor and when it arrived.
+        mission_topic: the mission progress topic, if the app has one.
+        active_threshold: activations above this count as an active behaviour.
+    """
+    now = clock.now()
+    vehicle = bus.last(Topics.VEHICLE)
+    debug = bus.last(Topics.ARBITER_DEBUG)
+    contour = bus.last(Topics.CONTOUR)
+    mission = bus.last(mission_topic) if mission_topic is not None else None
+    activations = dict(debug.activations) if debug is not None else {}
+    sensors = {}
+    for name, (arrived, record) in sorted(health.items()):
+        entry = to_jsonable(record)
+        entry["report_age_s"] = now - arrived
+        sensors[name] = entry
+    return {
+        "version": PROTOCOL_VERSION,
+        "time": now,
+        "pid": os.getpid(),
+        "mode": vehicle.mode if vehicle is not None else None,
+        "armed": vehicle.armed if vehicle is not None else None,
+        "vehicle": None
+        if vehicle is None
+        else {**to_jsonable(vehicle), "age_s": bus.age(Topics.VEHICLE)},
+        "behaviours": {
+            "active": sorted(n for n, a in activations.items() if a > active_threshold),
+            "activations": to_jsonable(activations),
+            "rule_strengths": to_jsonable(debug.rule_strengths) if debug is not None else {},
+            "fused": to_jsonable(debug.fused) if debug is not None else None,
+            "age_s": bus.age(Topics.ARBITER_DEBUG),
+        },
+        "contour": to_jsonable(contour),
+        "mission": to_jsonable(mission),
+        "sensors": sensors,
+        "topics": {
+            s.name: {"count": s.count, "rate_hz": s.rate_hz, "age_s": s.age_s}
+            for s in bus.all_stats()
+        },
+    }
+
+
+def _fmt(value: Any, unit: str = "", digits: int = 2) -> str:
+    if value is None:
+        return "-"
+    if isinstance(value, float):
+        return f"{value:.{digits}f}{unit}"
+    return f"{value}{unit}"
+
+
+def format_status(data: Mapping[str, Any]) -> str:
+    """The answer as text for a terminal."""
+    armed = data.get("armed")
+    lines = [
+        f"mode: {data.get('mode') or 'unknown'}   armed: "
+        + ("-" if armed is None else "yes" if armed else "no")
+        + (
+            f"   link: {'up' if data['vehicle'].get('link_up') else 'DOWN'}"
+            f" (heartbeat {_fmt(data['vehicle'].get('age_s'), ' s', 1)} ago)"
+            if data.get("vehicle")
+            else "   link: no heartbeat yet"
+        ),
+    ]
+    beh = data.get("behaviours") or {}
+    acts = beh.get("activations") or {}
+    lines.append("behaviours: " + (", ".join(beh.get("active") or []) or "none active"))
+    for name, value in sorted(acts.items()):
+        lines.append(f"  {name:<12} activation {_fmt(value)}")
+    mission = data.get("mission")
+    lines.append("mission: " + ("-" if mission is None else json.dumps(mission, sort_keys=True)))
+    lines.append("sensors:")
+    sensors = data.get("sensors") or {}
+    if not sensors:
+        lines.append("  (no health reports yet)")
+    for name, s in sensors.items():
+        errors = ", ".join(
+            f"{k} {s[k]}"
+            for k in ("bad_checksums", "timeouts", "reconnects", "rejected")
+            if s.get(k)
+        )
+        lines.append(
+            f"  {name:<12} {s.get('state', '?'):<9} {_fmt(s.get('rate_hz'), ' Hz', 1):>9}"
+            f"  last {_fmt(s.get('last_age_s'), ' s', 2)}"
+            + (f"  errors: {errors}" if errors else "")
+            + (f"  ({s['detail']})" if s.get("detail") else "")
+        )
+    return "\n".join(lines) + "\n"
+
+
+class StatusServer:
+    """Service: serves :func:`status_snapshot` on a unix socket (mode 0600).
+
+    Args:
+        bus: the bus to read.
+        clock: the app's clock.
+        path: the socket path (its directory is created 0700 if missing).
+        mission_topic: the mission progress topic, once the app has one.
+        log: a logger (default ``ops.status``).
+    """
+
+    name = "ops.status"
+
+    def __init__(
+        self,
+        bus: Bus,
+        clock: Clock,
+        path: Path,
+        mission_topic: Topic[Any] | None = None,
+        log: Any = None,
+    ) -> None:
+        self._bus = bus
+        self._clock = clock
+        self.path = path
+        self.mission_topic = mission_topic
+        self._log = log if log is not None else get_logger("ops.status")
+        self.health: dict[str, tuple[float, SensorHealth]] = {}
+        self.served = 0
+        # Subscribed now so health records published before run() starts are not missed.
+        self._health_sub = bus.queue(Topics.HEALTH, "ops.status", maxsize=256)
+
+    def snapshot(self) -> dict[str, Any]:
+        """The current answer."""
+        self._drain()
+        return status_snapshot(self._bus, self._clock, self.health, self.mission_topic)
+
+    def _drain(self) -> None:
+        while (record := self._health_sub.poll()) is not None:
+            self.health[record.sensor] = (self._clock.now(), record)
+
+    def _bind(self) -> socket.socket:
+        self.path.parent.mkdir(mode=0o700, parents=True, exist_ok=True)
+        with contextlib.suppress(FileNotFoundError):
+            if stat.S_ISSOCK(self.path.lstat().st_mode):
+                self.path.unlink()  # a stale socket from a previous run
+        sock = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM | socket.SOCK_CLOEXEC)
+        # The umask applies at bind(): the socket never exists with wider permissions.
+        old = os.umask(0o177)
+        try:
+            sock.bind(str(self.path))
+        except OSError:
+            sock.close()
+            raise
+        finally:
+            os.umask(old)
+        os.chmod(self.path, 0o600)
+        sock.listen(8)
+        sock.setblocking(False)
+        return sock
+
+    async def _handle(self, reader: asyncio.StreamReader, writer: asyncio.StreamWriter) -> None:
+        try:
+            async with asyncio.timeout(2.0):  # a client that never sends must not pin a task
+                line = await reader.readline()
+            request = json.loads(line[:_MAX_REQUEST] or b"{}")
+            if not isinstance(request, dict) or request.get("request", "status") != "status":
+                answer: dict[str, Any] = {"error": f"unknown request {request!r}"}
+            else:
+                answer = self.snapshot()
+            writer.write(json.dumps(answer, allow_nan=False).encode() + b"\n")
+            await writer.drain()
+            self.served += 1
+        except (TimeoutError, ValueError, ConnectionError) as exc:
+            self._log.warning("status_request_failed", error=repr(exc))
+        finally:
+            writer.close()
+            with contextlib.suppress(ConnectionError):
+                await writer.wait_closed()
+
+    async def run(self, ready: asyncio.Event) -> None:
+        """Serve until cancelled; the socket file is removed on the way out."""
+        sock = self._bind()
+        server = await asyncio.start_unix_server(self._handle, sock=sock)
+        self._log.info("status_socket", path=str(self.path))
+        ready.set()
+        try:
+            async with server:
+                while True:
+                    # Health records are folded in regularly so the queue never overflows.
+                    record = await self._health_sub.get()
+                    self.health[record.sensor] = (self._clock.now(), record)
+                    self._drain()
+        finally:
+            self._health_sub.close()
+            with contextlib.suppress(FileNotFoundError):
+                self.path.unlink()

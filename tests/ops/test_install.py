@@ -1,0 +1,148 @@
+"""install-service against a temporary root: idempotent, upgrades, never replaces a config."""
+
+from __future__ import annotations
+
+import argparse
+import shutil
+from pathlib import Path
+
+import pytest
+
+from rovapp.commands import install_service
+from rovapp.errors import UsageError
+from rovapp.ops.install import Installer, InstallSource
+
+REPO = Path(__file__).resolve().parents[2]
+
+
+def _snapshot(root: Path) -> dict[str, tuple[str, int, str]]:
+    out = {}
+    for path in sorted(root.rglob("*")):
+        rel = str(path.relative_to(root))
+        if path.is_symlink():
+            out[rel] = ("link", 0, str(path.readlink()))
+        elif path.is_file():
+            out[rel] = ("file", path.stat().st_mode & 0o7777, path.read_text(encoding="utf-8"))
+        else:
+            out[rel] = ("dir", 0, "")
+    return out
+
+
+@pytest.fixture
+def source(tmp_path: Path) -> Path:
+    """A minimal rovapp checkout: pyproject, package, unit, config, docs."""
+    src = tmp_path / "src"
+    (src / "rovapp").mkdir(parents=True)
+    (src / "systemd").mkdir()
+    (src / "docs").mkdir()
+    (src / "pyproject.toml").write_text('[project]\nname = "rovapp"\nversion = "1.0.0"\n')
+    (src / "rovapp" / "__init__.py").write_text('"""rovapp."""\n')
+    shutil.copy(REPO / "systemd" / "rovapp.service", src / "systemd" / "rovapp.service")
+    shutil.copy(REPO / "config.toml", src / "config.toml")
+    (src / "docs" / "deploy.md").write_text("# Deploy\n")
+    (src / "docs" / "runbook.md").write_text("# Runbook\n")
+    return src
+
+
+@pytest.fixture
+def root(tmp_path: Path) -> Path:
+    """A target root with a Pi-like /etc/group (dialout exists, i2c does not)."""
+    r = tmp_path / "root"
+    (r / "etc").mkdir(parents=True)
+    (r / "etc" / "group").write_text("root:x:0:\ndialout:x:20:pi\n")
+    (r / "etc" / "passwd").write_text("root:x:0:0:root:/root:/bin/bash\n")
+    return r
+
+
+def _install(src: Path, root: Path) -> Installer:
+    installer = Installer(InstallSource.from_checkout(src), root)
+    installer.run()
+    return installer
+
+
+def test_first_install_lays_out_the_tree_and_records_commands(source: Path, root: Path) -> None:
+    report = _install(source, root).report
+    commands = [" ".join(c) for c in report.commands]
+    assert "groupadd --system rovapp" in commands
+    assert "groupadd --system i2c" in commands
+    assert "groupadd --system dialout" not in commands  # it exists already
+    assert any(c.startswith("useradd --system --gid rovapp --groups dialout,i2c") for c in commands)
+    assert "python3 -m venv /opt/rovapp/venv" in commands
+    assert f"/opt/rovapp/venv/bin/pip install --upgrade {source.resolve()}" in commands
+    assert commands[-2:] == ["systemctl daemon-reload", "systemctl enable rovapp.service"]
+    assert "systemctl try-restart rovapp.service" not in commands  # nothing runs yet
+    unit = root / "etc/systemd/system/rovapp.service"
+    assert unit.read_bytes() == (source / "systemd/rovapp.service").read_bytes()
+    assert (root / "etc/systemd/system/multi-user.target.wants/rovapp.service").is_symlink()
+    config = root / "etc/rovapp/config.toml"
+    assert config.read_bytes() == (source / "config.toml").read_bytes()
+    assert config.stat().st_mode & 0o777 == 0o640
+    assert (root / "usr/local/bin/rovapp").readlink() == Path("/opt/rovapp/venv/bin/rovapp")
+    assert (root / "opt/rovapp/docs/runbook.md").read_text() == "# Runbook\n"
+    passwd = (root / "etc/passwd").read_text()
+    assert "rovapp:x:" in passwd and ":/var/lib/rovapp:/usr/sbin/nologin" in passwd
+    group = (root / "etc/group").read_text()
+    assert "dialout:x:20:pi,rovapp" in group and "i2c:x:" in group
+
+
+def test_second_run_changes_nothing(source: Path, root: Path) -> None:
+    _install(source, root)
+    before = _snapshot(root)
+    second = _install(source, root).report
+    assert second.commands == []
+    assert not second.changed, [str(c) for c in second.changes if c.action != "keep"]
+    assert _snapshot(root) == before
+
+
+def test_upgrade_replaces_unit_and_package_but_never_an_edited_config(
+    source: Path, root: Path
+) -> None:
+    _install(source, root)
+    config = root / "etc/rovapp/config.toml"
+    edited = config.read_text() + '\n# tuned on the vehicle\n[sensors.ping1d]\nplugin = "x"\n'
+    config.write_text(edited)
+    unit_src = source / "systemd/rovapp.service"
+    unit_src.write_text(unit_src.read_text().replace("WatchdogSec=5s", "WatchdogSec=4s"))
+    (source / "pyproject.toml").write_text('[project]\nname = "rovapp"\nversion = "1.1.0"\n')
+    (source / "config.toml").write_text((source / "config.toml").read_text() + "# new default\n")
+
+    report = _install(source, root).report
+    commands = [" ".join(c) for c in report.commands]
+    assert f"/opt/rovapp/venv/bin/pip install --upgrade {source.resolve()}" in commands
+    assert "systemctl daemon-reload" in commands
+    assert commands[-1] == "systemctl try-restart rovapp.service"
+    assert not any(c.startswith(("useradd", "groupadd", "python3 -m venv")) for c in commands)
+    assert "WatchdogSec=4s" in (root / "etc/systemd/system/rovapp.service").read_text()
+    assert config.read_text() == edited
+    dist = root / "etc/rovapp/config.toml.dist"
+    assert dist.read_text().endswith("# new default\n")
+    assert any("config.toml.dist" in n for n in report.notes)
+    assert '"version": "1.1.0"' in (root / "opt/rovapp/install.json").read_text()
+    # ... and the upgraded tree is stable again.
+    assert _install(source, root).report.commands == []
+
+
+def test_dry_run_touches_nothing(source: Path, root: Path) -> None:
+    before = _snapshot(root)
+    installer = Installer(InstallSource.from_checkout(source), root, dry_run=True)
+    report = installer.run()
+    assert report.changed and report.commands
+    assert _snapshot(root) == before
+
+
+def test_not_a_checkout_is_a_usage_error(tmp_path: Path) -> None:
+    with pytest.raises(UsageError, match="not a rovapp checkout"):
+        InstallSource.from_checkout(tmp_path)
+
+
+def test_command_handler_prints_recorded_commands(
+    source: Path, root: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    args = argparse.Namespace(
+        source=source, wheel=None, root=root, dry_run=False, restart=True, python="python3"
+    )
+    assert install_service.run(args) == 0
+    out = capsys.readouterr().out
+    assert "commands recorded (not run):" in out and "systemctl enable rovapp.service" in out
+    assert install_service.run(args) == 0
+    assert "nothing to do: already installed" in capsys.readouterr().out

@@ -1,0 +1,135 @@
+"""The service entrypoint under a fake NOTIFY_SOCKET: READY, periodic WATCHDOG, stall, STOPPING."""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+from pathlib import Path
+
+import pytest
+
+from rovapp.app import App, AppParts
+from rovapp.bus import Bus
+from rovapp.clock import VirtualClock
+from rovapp.commands import status as status_cmd
+from rovapp.commands.status import query_status
+from rovapp.config import parse_config
+from rovapp.messages import (
+    ArbiterDebug,
+    FusedCommand,
+    RangeReading,
+    SensorHealth,
+    SensorState,
+    Topics,
+    VehicleStatus,
+)
+from rovapp.ops.fakes import FakeControlLoop, NotifySocket
+from rovapp.ops.notify import Notifier
+from rovapp.ops.runtime import build_ops, run_with_ops
+from rovapp.plugins import PluginRegistry
+from rovapp.testing import FakeOutput, FakeSensor
+
+
+def _kinds(messages: list[dict[str, str]]) -> list[str]:
+    return [
+        next(k for k in ("READY", "WATCHDOG", "STOPPING", "STATUS") if k in m) for m in messages
+    ]
+
+
+async def test_ready_then_periodic_watchdog_and_a_stall_stops_it(tmp_path: Path) -> None:
+    sock = NotifySocket(tmp_path / "notify.sock")
+    clock = VirtualClock()
+    bus = Bus(clock)
+    env = {
+        "NOTIFY_SOCKET": sock.address,
+        "WATCHDOG_USEC": "1000000",  # WatchdogSec=1s: pings every 0.5 s of clock time
+        "RUNTIME_DIRECTORY": str(tmp_path / "run"),
+    }
+    config = parse_config({}, "test.toml", registry=PluginRegistry())
+    ops = build_ops(config.root.ops, bus, clock, environ=env)
+    assert ops.watchdog.interval_s == 0.5
+    control = FakeControlLoop(clock, ops.watchdog, period=0.05)
+    sensor = FakeSensor(
+        "ping", bus, clock, Topics.PING1D, lambda t: RangeReading(t, 1.0, 1.0), period=0.1
+    )
+    parts = AppParts(sensors=[sensor], output=FakeOutput(bus, clock), control=[control])
+    app = App(config, parts, bus, clock)
+    stop = asyncio.Event()
+    task = asyncio.create_task(run_with_ops(app, stop, ops), name="test.service")
+
+    await clock.advance(0.0)
+    assert app.ready.is_set()
+    start = sock.receive()
+    assert _kinds(start) == ["STATUS", "READY"]
+    assert start[0]["STATUS"] == "starting" and start[1]["STATUS"] == "running"
+
+    await clock.advance(2.0)
+    assert _kinds(sock.receive()) == ["WATCHDOG"] * 4  # every 0.5 s while the loop beats
+
+    # rovapp status answers from the bus while running.
+    bus.publish(Topics.VEHICLE, VehicleStatus(clock.now(), True, "GUIDED", 4, True))
+    bus.publish(
+        Topics.HEALTH, SensorHealth(clock.now(), "ping", SensorState.OK, 10.0, 0.02, timeouts=2)
+    )
+    fused = FusedCommand(clock.now(), surge=0.2)
+    debug = ArbiterDebug(clock.now(), {"r1": 0.7}, {"depth": 0.7, "edge": 0.0}, fused)
+    bus.publish(Topics.ARBITER_DEBUG, debug)
+    await clock.advance(0.0)
+    answer = await asyncio.to_thread(query_status, tmp_path / "run" / "status.sock")
+    assert answer["mode"] == "GUIDED" and answer["armed"] is True
+    assert answer["behaviours"]["active"] == ["depth"]
+    assert answer["sensors"]["ping"]["timeouts"] == 2
+    assert answer["topics"]["sensors.ping1d"]["count"] >= 20
+
+    control.stall()
+    await clock.advance(2.0)
+    after_stall = _kinds(sock.receive())
+    assert after_stall.count("WATCHDOG") <= 1  # at most the interval the stall began in
+    assert ops.watchdog.missed >= 3
+
+    control.resume()
+    await clock.advance(1.0)
+    assert "WATCHDOG" in _kinds(sock.receive())
+
+    stop.set()
+    await clock.advance(0.0)
+    code = await task
+    assert code == 0
+    final = sock.receive()
+    assert _kinds(final)[0] == "STOPPING"
+    assert not (tmp_path / "run" / "status.sock").exists()  # removed on the way out
+    sock.close()
+
+
+async def test_no_ready_when_stopped_before_start_up_finished(tmp_path: Path) -> None:
+    sock = NotifySocket(tmp_path / "n.sock")
+    clock = VirtualClock()
+    bus = Bus(clock)
+    config = parse_config(
+        {"ops": {"status": {"enabled": False}}}, "t.toml", registry=PluginRegistry()
+    )
+    notifier = Notifier.from_environ({"NOTIFY_SOCKET": sock.address})
+    ops = build_ops(config.root.ops, bus, clock, notifier=notifier)
+    never_ready = asyncio.Event()
+
+    class SlowSensor(FakeSensor):
+        async def run(self, ready: asyncio.Event) -> None:
+            await never_ready.wait()
+
+    sensor = SlowSensor("slow", bus, clock, Topics.PING1D, lambda t: RangeReading(t, 1, 1))
+    app = App(config, AppParts(sensors=[sensor]), bus, clock)
+    stop = asyncio.Event()
+    task = asyncio.create_task(run_with_ops(app, stop, ops), name="test.service")
+    await clock.advance(1.0)
+    stop.set()
+    assert await task == 0
+    assert "READY" not in _kinds(sock.receive())
+    sock.close()
+
+
+def test_status_command_reports_no_service(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    args = argparse.Namespace(socket=tmp_path / "none.sock", json=False, timeout=0.5)
+    assert status_cmd.run(args) == 1
+    assert "no running service answered" in capsys.readouterr().err
