@@ -19,8 +19,14 @@ __all__ = ["COMMANDS", "build_parser", "main"]
 #: Sub-command modules, in the order ``--help`` lists them.
 COMMANDS: tuple[str, ...] = (
     "run",
+    "sim",
+    "probe",
+    "status",
+    "dataset",
+    "replay",
     "config",
     "plugins",
+    "install-service",
 )
 
 

@@ -1,15 +1,60 @@
-"""Builds :class:`~rovapp.app.AppParts` from a validated config (constructors only, no I/O)."""
+"""Builds :class:`~rovapp.app.AppParts` from a validated config (constructors only, no I/O).
+
+The same function builds the service (``rovapp run``) and the lockstep demo: the demo only
+passes different ``services`` — in-memory transports instead of sockets, and a virtual clock.
+
+Service keys understood here (everything else is handed to the plugins unchanged):
+
+* ``vehicle.transport`` — an object with ``async send(bytes)`` / ``async recv()`` to use for the
+  autopilot link instead of opening ``[vehicle] connection``;
+* ``heartbeat`` — called after every control cycle (``rovapp.ops.watchdog.Heartbeat``).
+"""
 
 from __future__ import annotations
 
+import asyncio
 from collections.abc import Mapping
+from typing import Any
 
-from rovapp.app import AppParts, build_plugins
+from rovapp.app import AppParts, Service, build_plugins
 from rovapp.bus import Bus
 from rovapp.clock import Clock
 from rovapp.config import LoadedConfig
+from rovapp.control import ControlLoop, NavigationConfig
+from rovapp.logs import get_logger
+from rovapp.ops.watchdog import NULL_HEARTBEAT, Heartbeat
 
-__all__ = ["build_parts"]
+__all__ = ["AutopilotSetup", "build_parts"]
+
+
+class AutopilotSetup:
+    """Sets the flight mode and arms once the autopilot is heard; ready after that.
+
+    It then stays alive (idle) until cancelled, because a service that returns ends the run.
+
+    Args:
+        link: the vehicle link (``wait_heartbeat``, ``set_mode``, ``arm``).
+        mode: ArduSub mode name, or ``None`` to leave the mode alone.
+        arm: whether to arm.
+        timeout_s: how long to wait for the first autopilot heartbeat.
+    """
+
+    name = "setup"
+
+    def __init__(self, link: Any, mode: str | None, *, arm: bool, timeout_s: float) -> None:
+        self.link, self.mode, self.arm, self.timeout_s = link, mode, arm, timeout_s
+        self.log = get_logger("vehicle.setup")
+
+    async def run(self, ready: asyncio.Event) -> None:
+        """Wait for the autopilot, set mode, arm, signal ready, then idle."""
+        await self.link.wait_heartbeat(self.timeout_s)
+        if self.mode is not None:
+            await self.link.set_mode(self.mode)
+        if self.arm:
+            await self.link.arm()
+        self.log.info("vehicle ready", mode=self.mode, armed=self.arm)
+        ready.set()
+        await asyncio.Event().wait()  # idle until the app cancels the vehicle stage
 
 
 def build_parts(
@@ -24,9 +69,43 @@ def build_parts(
         config: the validated configuration.
         bus: the shared bus.
         clock: the shared clock.
-        services: extra named objects handed to plugins (e.g. in-memory transports in lockstep).
+        services: shared objects (see the module docstring); handed to every plugin.
     """
+    from rovapp.vehicle.service import make_output_stage, open_link
+
     shared: dict[str, object] = dict(services or {})
+    root = config.root
     sensors = build_plugins(config.sensors, bus, clock, shared, "sensor")
-    behaviours = build_plugins(config.behaviours, bus, clock, shared, "behaviour")
-    return AppParts(sensors=sensors, behaviours=behaviours)
+    link = open_link(
+        root.vehicle,
+        bus,
+        clock,
+        transport=shared.get("vehicle.transport"),  # type: ignore[arg-type]
+        log=get_logger("vehicle.link"),
+    )
+    output = make_output_stage(link, bus, clock, root.vehicle, log=get_logger("vehicle.output"))
+    heartbeat = shared.get("heartbeat", NULL_HEARTBEAT)
+    assert isinstance(heartbeat, Heartbeat)
+    control = ControlLoop.from_config(
+        NavigationConfig(arbiter=root.arbiter, mission=root.mission),
+        config.behaviours,
+        bus=bus,
+        clock=clock,
+        rate_hz=root.app.control_rate_hz,
+        services=shared,
+        log=get_logger("control"),
+        heartbeat=heartbeat,
+    )
+    vehicle: list[Service] = [
+        link,
+        AutopilotSetup(
+            link, root.app.flight_mode, arm=root.app.arm, timeout_s=root.app.ready_timeout_s
+        ),
+    ]
+    return AppParts(
+        sensors=sensors,
+        behaviours=list(control.behaviours),
+        vehicle=vehicle,
+        output=output,
+        control=[control],
+    )

@@ -19,8 +19,15 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
+from rovapp.arbiter import ArbiterConfig
 from rovapp.errors import ConfigError, PluginError
+from rovapp.models import StrictModel
+from rovapp.ops.config import OpsConfig
 from rovapp.plugins import PluginInfo, PluginKind, PluginRegistry
+from rovapp.sim.config import SimConfig
+from rovapp.sim.endpoints_config import EndpointsConfig
+from rovapp.mission import MissionConfig
+from rovapp.vehicle.config import VehicleConfig
 
 __all__ = [
     "CONFIG_VERSION",
@@ -28,6 +35,7 @@ __all__ = [
     "LoadedConfig",
     "PluginInstance",
     "RovConfig",
+    "SimSection",
     "StrictModel",
     "VehicleConfig",
     "format_validation_error",
@@ -37,12 +45,6 @@ __all__ = [
 
 #: Schema version of config.toml; bump with a migration when a key changes meaning.
 CONFIG_VERSION = 1
-
-
-class StrictModel(BaseModel):
-    """Base of every config model: frozen, unknown keys are errors, values validated on input."""
-
-    model_config = ConfigDict(frozen=True, extra="forbid", validate_default=True)
 
 
 LogLevel = Literal["debug", "info", "warning", "error"]
@@ -66,20 +68,13 @@ class AppConfig(StrictModel):
     )
     control_rate_hz: float = Field(20.0, ge=1, le=200, description="control-loop rate")
     ready_timeout_s: float = Field(10.0, gt=0, le=120, description="drivers must be ready by then")
-    shutdown: ShutdownConfig = ShutdownConfig()
-
-
-class VehicleConfig(StrictModel):
-    """The autopilot link."""
-
-    connection: str = Field(
-        "udpin:127.0.0.1:14550",
-        pattern=r"^(udpin|udpout|tcp|serial|memory):.+$",
-        description="udpin:HOST:PORT, udpout:HOST:PORT, tcp:HOST:PORT or serial:DEVICE:BAUD",
+    flight_mode: Literal["MANUAL", "STABILIZE", "ALT_HOLD"] | None = Field(
+        "ALT_HOLD",
+        description="ArduSub mode set before the mission (ALT_HOLD: yaw and heave are rates, "
+        "depth and heading held at neutral sticks); none: leave the mode as it is",
     )
-    source_system: int = Field(255, ge=1, le=255, description="our sysid: ArduSub's GCS id")
-    source_component: int = Field(191, ge=0, le=255, description="MAV_COMP_ID_ONBOARD_COMPUTER")
-    target_system: int = Field(1, ge=1, le=255)
+    arm: bool = Field(True, description="arm the vehicle once the drivers are ready")
+    shutdown: ShutdownConfig = ShutdownConfig()
 
 
 class PluginSection(BaseModel):
@@ -91,12 +86,22 @@ class PluginSection(BaseModel):
     enabled: bool = True
 
 
+class SimSection(SimConfig):
+    """``[sim]``: the simulator's physics and sensor models, and ``[sim.endpoints]`` its wire."""
+
+    endpoints: EndpointsConfig = Field(default_factory=EndpointsConfig)
+
+
 class RovConfig(StrictModel):
     """The whole file, with plugin tables still raw (see :class:`LoadedConfig`)."""
 
     version: Literal[1] = Field(1, description="config schema version (CONFIG_VERSION)")
     app: AppConfig = AppConfig()
     vehicle: VehicleConfig = VehicleConfig()
+    ops: OpsConfig = OpsConfig()  # [ops.status], [ops.recording], [ops.live] (rovapp.ops)
+    sim: SimSection = Field(default_factory=SimSection)  # used by `rovapp sim` and `rovapp demo`
+    arbiter: ArbiterConfig = Field(default_factory=ArbiterConfig)
+    mission: MissionConfig = Field(default_factory=MissionConfig)
     sensors: dict[str, PluginSection] = Field(default_factory=dict)
     behaviours: dict[str, PluginSection] = Field(default_factory=dict)
 

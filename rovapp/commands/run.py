@@ -40,14 +40,19 @@ async def _serve(loaded: object) -> int:
     from rovapp.clock import WallClock
     from rovapp.compose import build_parts
     from rovapp.config import LoadedConfig
+    from rovapp.ops.runtime import build_ops, run_with_ops
 
     assert isinstance(loaded, LoadedConfig)
     clock = WallClock()
     bus = Bus(clock)
-    app = App(loaded, build_parts(loaded, bus, clock), bus, clock)
+    # The ops layer (systemd notify + watchdog, status socket, recorder, live view) wraps the app;
+    # the control loop gets the watchdog as its `heartbeat` service.
+    ops = build_ops(loaded.root.ops, bus, clock)
+    parts = build_parts(loaded, bus, clock, {"heartbeat": ops.watchdog})
+    app = App(loaded, parts, bus, clock)
     stop = asyncio.Event()
     remove = install_signal_handlers(stop, (signal.SIGINT, signal.SIGTERM))
     try:
-        return await app.run(stop)
+        return await run_with_ops(app, stop, ops)
     finally:
         remove()

@@ -1,0 +1,129 @@
+"""The paper's experiment in one process: simulator and app on one virtual clock.
+
+Everything the service runs is here unchanged — the sensor drivers speak the Ping protocol, the
+vehicle link speaks MAVLink to the emulated ArduSub, the output stage sends RC override — only
+the bytes travel through in-memory datagram pairs instead of sockets, and time is a
+:class:`~rovapp.clock.VirtualClock` that this module advances as fast as the CPU allows.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import math
+import random
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+from rovapp.app import App
+from rovapp.bus import Bus
+from rovapp.clock import VirtualClock
+from rovapp.compose import build_parts
+from rovapp.config import LoadedConfig
+from rovapp.demo.metrics import summarise
+from rovapp.demo.trace import Trace, TraceSampler
+from rovapp.sensors.links import LINK_OPENER_SERVICE, datagram_opener
+from rovapp.sim.config import StartPose
+from rovapp.sim.runner import SimRunner
+
+__all__ = ["DemoResult", "random_start", "run_lockstep"]
+
+
+@dataclass
+class DemoResult:
+    """One lockstep run: its summary, trace, and what the simulator's autopilot saw."""
+
+    summary: dict[str, Any]
+    trace: Trace
+    exit_status: int
+    exit_reason: str
+    runner: SimRunner
+    app: App
+
+
+def random_start(seed: int, length_x: float, width_y: float, margin_m: float = 0.6) -> StartPose:
+    """A seeded random start pose inside the tank, ``margin_m`` from every wall."""
+    rng = random.Random(seed)
+    return StartPose(
+        x_m=rng.uniform(margin_m, length_x - margin_m),
+        y_m=rng.uniform(margin_m, width_y - margin_m),
+        depth_m=rng.uniform(0.3, 1.5),
+        yaw_deg=rng.uniform(-180.0, 180.0),
+    )
+
+
+def _uri(kind: str, host: str, port: int | None) -> str:
+    return f"{kind}:{host}:{port}"
+
+
+async def run_lockstep(
+    loaded: LoadedConfig,
+    *,
+    max_sim_s: float = 3600.0,
+    step_s: float = 1.0,
+    on_step: Callable[[float, SimRunner, App], None] | None = None,
+) -> DemoResult:
+    """Run the mission of ``loaded`` against the simulator of ``loaded.root.sim`` in lockstep.
+
+    Args:
+        loaded: the full configuration (its ``[sim]`` section is the simulated world).
+        max_sim_s: stop (as on SIGTERM) once this much simulated time has passed.
+        step_s: how much virtual time each advance covers (every deadline inside it is still
+            honoured in order; this only sets how often ``on_step`` runs).
+        on_step: called after each advance — tests inject faults or stop requests here.
+    """
+    root = loaded.root
+    clock = VirtualClock()
+    runner = SimRunner(root.sim, clock, endpoints=root.sim.endpoints, serve=False)
+    ep = root.sim.endpoints
+    # The drivers keep their configured URIs (the simulator's endpoints); only the opener maps
+    # them to in-memory pairs, so the config under test is the one a user runs.
+    ends: dict[str, Callable[[], Any]] = {
+        _uri("udp", ep.bind_address, ep.ping1d_port): lambda: runner.memory_link("ping1d"),
+        _uri("udp", ep.bind_address, ep.ping360_port): lambda: runner.memory_link("ping360"),
+    }
+    services: dict[str, object] = {
+        "vehicle.transport": runner.memory_link("mavlink"),
+        LINK_OPENER_SERVICE: datagram_opener(ends),
+    }
+    bus = Bus(clock)
+    parts = build_parts(loaded, bus, clock, services)
+    app = App(loaded, parts, bus, clock)
+    sampler = TraceSampler(runner.sim, bus, clock)
+    stop = asyncio.Event()
+    wall0 = time.perf_counter()
+    status = 1
+    async with asyncio.TaskGroup() as tg:
+        sim_ready = asyncio.Event()
+        sim_task = tg.create_task(runner.run(sim_ready), name="demo.sim")
+        sampler_task = tg.create_task(sampler.run(asyncio.Event()), name="demo.trace")
+        await clock.settle()
+        app_task = tg.create_task(app.run(stop), name="demo.app")
+        while not app_task.done():
+            if clock.now() >= max_sim_s and not stop.is_set():
+                stop.set()
+            await clock.advance(step_s)
+            if on_step is not None:
+                on_step(clock.now(), runner, app)
+        status = app_task.result()
+        # Let the simulator see the last neutral frames and the disarm before it stops.
+        await clock.advance(1.0)
+        sampler_task.cancel()
+        runner.stop()
+        await clock.advance(runner.frame_dt)
+        await sim_task
+    wall_s = time.perf_counter() - wall0
+    summary = summarise(
+        sampler.trace,
+        circuits_planned=root.mission.circuits_per_depth * len(root.mission.depths_m),
+        collisions=runner.sim.state.collisions,
+        sim_time_s=clock.now(),
+        wall_time_s=wall_s,
+    )
+    summary["exit_reason"] = app.exit_reason
+    summary["start_pose"] = root.sim.start.model_dump()
+    summary["direction"] = root.mission.direction
+    summary["sim_seed"] = root.sim.seed
+    summary["real_time_factor"] = round(clock.now() / wall_s, 1) if wall_s > 0 else math.inf
+    return DemoResult(summary, sampler.trace, status, app.exit_reason, runner, app)
