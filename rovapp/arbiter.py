@@ -35,8 +35,8 @@ from typing import Literal
 
 from pydantic import ConfigDict, Field, field_validator, model_validator
 
-from rovapp.models import StrictModel
 from rovapp.messages import BehaviourCommand, Dof, FusedCommand
+from rovapp.models import StrictModel
 
 __all__ = [
     "Arbiter",

@@ -18,11 +18,14 @@ __all__ = ["COMMANDS", "build_parser", "main"]
 
 #: Sub-command modules, in the order ``--help`` lists them.
 COMMANDS: tuple[str, ...] = (
+    "demo",
     "run",
     "sim",
     "probe",
     "status",
     "dataset",
+    "train",
+    "report",
     "replay",
     "config",
     "plugins",

@@ -21,12 +21,12 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from rovapp.arbiter import ArbiterConfig
 from rovapp.errors import ConfigError, PluginError
+from rovapp.mission import MissionConfig
 from rovapp.models import StrictModel
 from rovapp.ops.config import OpsConfig
 from rovapp.plugins import PluginInfo, PluginKind, PluginRegistry
 from rovapp.sim.config import SimConfig
 from rovapp.sim.endpoints_config import EndpointsConfig
-from rovapp.mission import MissionConfig
 from rovapp.vehicle.config import VehicleConfig
 
 __all__ = [

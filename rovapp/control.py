@@ -75,6 +75,7 @@ class ControlLoop:
         self.log = log if log is not None else structlog.get_logger("rovapp.control")
         #: Called after every completed cycle: systemd's watchdog follows the loop itself.
         self.heartbeat = heartbeat
+        self._prepared = False
         self.cycles = 0
         self.overruns = 0
         #: Exceptions raised by each behaviour's step (its command is dropped that cycle).
@@ -133,7 +134,14 @@ class ControlLoop:
         )
 
     async def prepare(self) -> None:
-        """Run each behaviour's ``prepare()`` (model loading: file I/O) in a worker thread."""
+        """Run each behaviour's ``prepare()`` (model loading: file I/O) in a worker thread.
+
+        Idempotent: a lockstep harness prepares before starting the clock, so that the thread's
+        wall-clock duration cannot shift when the loop's first cycle happens in virtual time.
+        """
+        if self._prepared:
+            return
+        self._prepared = True
         for behaviour in self.behaviours:
             prepare = getattr(behaviour, "prepare", None)
             if callable(prepare):
@@ -174,7 +182,7 @@ class ControlLoop:
         self.cycles += 1
         return fused
 
-    name = "control.loop"
+    name = "loop"  # the app names its task "control.loop"
 
     async def run(self, ready: asyncio.Event) -> None:
         """Prepare, activate every behaviour, set ``ready`` and cycle until the mission ends.

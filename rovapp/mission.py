@@ -40,8 +40,8 @@ from pydantic import Field, field_validator
 from rovapp.behaviours.geometry import front_distance
 from rovapp.behaviours.references import WallSide, wrap_deg
 from rovapp.bus import Bus, Topic
-from rovapp.models import StrictModel
 from rovapp.messages import Topics
+from rovapp.models import StrictModel
 
 __all__ = [
     "MISSION_STATUS",

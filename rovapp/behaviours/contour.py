@@ -17,6 +17,7 @@ import importlib
 import math
 from collections import deque
 from collections.abc import Callable
+from importlib import resources
 from pathlib import Path
 from typing import Any, Protocol, runtime_checkable
 
@@ -26,9 +27,9 @@ from pydantic import Field
 
 from rovapp.behaviours.base import BehaviourBase
 from rovapp.behaviours.geometric import GeometricContourModel
-from rovapp.models import StrictModel
 from rovapp.errors import PluginError
 from rovapp.messages import BehaviourCommand, ContourClass, SonarScan, Topics
+from rovapp.models import StrictModel
 from rovapp.plugins import Lifecycle, PluginContext
 
 __all__ = ["ContourBehaviour", "ContourConfig", "ScanModel"]
@@ -47,9 +48,11 @@ class ContourConfig(StrictModel):
     """``[behaviours.contour]``."""
 
     model: str = Field(
-        "geometric",
+        "package:contour-fit2felm.json",
         min_length=1,
-        description='path of a trained model file, or "geometric" for the built-in baseline',
+        description="trained model file: a path, package:NAME for one shipped in rovapp/data "
+        '(default: FIT2-FELM, 6 rules, trained on data/sonar_788.csv), or "geometric" for a '
+        "non-learned baseline",
     )
     angles_deg: tuple[float, ...] = Field(
         (180.0, 172.0, 164.0, 156.0, 148.0),
@@ -71,6 +74,18 @@ def _default_loader(path: Path) -> ScanModel:
     if not isinstance(model, ScanModel):
         raise PluginError("contour", f"{path}: the loaded model has no predict_proba()")
     return model
+
+
+#: Prefix of a model shipped inside the package (``rovapp/data/``), e.g. the default
+#: ``package:contour-fit2felm.json``, trained on ``data/sonar_788.csv`` (see docs/classifier.md).
+PACKAGE_PREFIX = "package:"
+
+
+def resolve_model_path(model: str) -> Path:
+    """The file a ``model`` setting names: ``package:NAME`` is in rovapp's data folder."""
+    if model.startswith(PACKAGE_PREFIX):
+        return Path(str(resources.files("rovapp") / "data" / model.removeprefix(PACKAGE_PREFIX)))
+    return Path(model).expanduser()
 
 
 class ContourBehaviour(BehaviourBase):
@@ -103,7 +118,7 @@ class ContourBehaviour(BehaviourBase):
             self._model = GeometricContourModel(cfg.angles_deg)
             return
         try:
-            model = self._loader(Path(cfg.model))
+            model = self._loader(resolve_model_path(cfg.model))
         except PluginError:
             raise
         except (OSError, ValueError) as exc:

@@ -10,8 +10,8 @@ from __future__ import annotations
 from pydantic import Field
 
 from rovapp.behaviours.base import BehaviourBase
-from rovapp.models import StrictModel
 from rovapp.messages import BehaviourCommand, Dof, Topics
+from rovapp.models import StrictModel
 from rovapp.plugins import PluginContext
 
 __all__ = ["CruiseBehaviour", "CruiseConfig"]

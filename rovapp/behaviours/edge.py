@@ -14,9 +14,9 @@ import math
 from pydantic import Field
 
 from rovapp.behaviours.base import BehaviourBase
-from rovapp.models import StrictModel
 from rovapp.fuzzy.controllers import ControllerConfig, IT2FuzzyPDConfig, build_controller
 from rovapp.messages import BehaviourCommand, Dof, Topics
+from rovapp.models import StrictModel
 from rovapp.plugins import PluginContext
 
 __all__ = ["EdgeBehaviour", "EdgeConfig"]

@@ -14,9 +14,9 @@ from pydantic import Field
 from rovapp.behaviours.base import BehaviourBase
 from rovapp.behaviours.geometry import fit_wall
 from rovapp.behaviours.references import wrap_deg
-from rovapp.models import StrictModel
 from rovapp.fuzzy.controllers import ControllerConfig, IT2FuzzyPDConfig, build_controller
 from rovapp.messages import BehaviourCommand, Dof, Topics
+from rovapp.models import StrictModel
 from rovapp.plugins import PluginContext
 
 __all__ = ["HeadingBehaviour", "HeadingConfig"]

@@ -7,9 +7,12 @@ import json
 import sys
 from typing import Any
 
-from rovapp.commands._common import add_config_argument, config_path
+from pydantic import BaseModel
 
-__all__ = ["register"]
+from rovapp.commands._common import add_config_argument, config_path
+from rovapp.errors import UsageError
+
+__all__ = ["commented_toml", "register", "to_toml"]
 
 
 def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -24,6 +27,11 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     show = actions.add_parser("show", help="print the effective config, defaults filled in")
     add_config_argument(show, positional=True)
     show.add_argument("--json", action="store_true", help="print JSON instead of TOML")
+    show.add_argument(
+        "--section",
+        metavar="NAME",
+        help="print only this top-level section (e.g. sim), as commented TOML",
+    )
     show.set_defaults(handler=_show)
 
 
@@ -38,7 +46,14 @@ def _check(args: argparse.Namespace) -> int:
 def _show(args: argparse.Namespace) -> int:
     from rovapp.config import load_config
 
-    effective = load_config(config_path(args)).effective()
+    loaded = load_config(config_path(args))
+    if args.section:
+        section = getattr(loaded.root, args.section, None)
+        if not isinstance(section, BaseModel):
+            raise UsageError(f"--section {args.section}: not a top-level config section")
+        sys.stdout.write(commented_toml(section, args.section).lstrip("\n"))
+        return 0
+    effective = loaded.effective()
     if args.json:
         json.dump(effective, sys.stdout, indent=2)
         print()
@@ -79,3 +94,23 @@ def to_toml(data: dict[str, Any], prefix: str = "") -> str:
     for k, v in tables.items():
         out += to_toml(v, f"{prefix}.{_key(k)}" if prefix else _key(k))
     return out
+
+
+def commented_toml(model: BaseModel, prefix: str) -> str:
+    """Render a config model as a TOML table with each field's description as a comment."""
+    scalars: list[str] = []
+    tables: list[str] = []
+    for name, field in type(model).model_fields.items():
+        value = getattr(model, name)
+        if isinstance(value, BaseModel):
+            tables.append(commented_toml(value, f"{prefix}.{name}"))
+            continue
+        dumped = model.model_dump(mode="json", include={name})[name]
+        if dumped is None:
+            continue  # TOML has no null: an omitted key means the default, None
+        line = f"{_key(name)} = {_toml_value(dumped)}"
+        if field.description:
+            line = f"{line:<40} # {field.description}"
+        scalars.append(line)
+    head = f"\n[{prefix}]\n" + "".join(f"{line}\n" for line in scalars)
+    return head + "".join(tables)

@@ -89,6 +89,10 @@ async def run_lockstep(
     }
     bus = Bus(clock)
     parts = build_parts(loaded, bus, clock, services)
+    for service in parts.control:
+        prepare = getattr(service, "prepare", None)
+        if prepare is not None:
+            await prepare()  # model loading off the virtual clock: a deterministic start
     app = App(loaded, parts, bus, clock)
     sampler = TraceSampler(runner.sim, bus, clock)
     stop = asyncio.Event()

@@ -27,11 +27,11 @@ class TraceSample:
     t: float
     x: float
     y: float
-    z: float
+    z: float  # truth depth of the Bar30 (the depth the mission commands)
     yaw_deg: float
     followed_wall: int
     truth_label: int
-    wall_distance_m: float
+    wall_distance_m: float  # truth: Ping1D transducer to the followed wall
     phase: str
     wall: int
     depth_ref_m: float
@@ -80,6 +80,15 @@ class TraceSampler:
         self._contour = bus.queue(Topics.CONTOUR, "demo.trace", maxsize=256)
         self._sonar = bus.latest(Topics.SONAR, "demo.trace")
 
+    def _edge_distance(self, x: float, y: float, yaw: float, wall: int) -> float:
+        # The edge behaviour holds d_w on the Ping1D's distance (the paper's d_c), so the error
+        # is measured at the Ping1D transducer, not at the body origin or the sonar head.
+        mx, my, _ = self.sim.config.sensors.ping1d.position_m
+        px = x + mx * math.cos(yaw) - my * math.sin(yaw)
+        py = y + mx * math.sin(yaw) + my * math.cos(yaw)
+        tank = self.sim.config.tank
+        return {1: tank.length_x_m - px, 2: tank.width_y_m - py, 3: px, 4: py}.get(wall, math.nan)
+
     def _sample(self) -> None:
         truth = self.sim.truth()
         status = self._status.peek()
@@ -87,6 +96,8 @@ class TraceSampler:
         if scan is not None and not self.trace.angles_deg:
             self.trace.angles_deg = scan.angles_deg
         x, y, z = truth.position
+        # Depth is what the depth behaviour controls: the Bar30's, not the body origin's.
+        z += self.sim.config.sensors.bar30.position_m[2]
         self.trace.samples.append(
             TraceSample(
                 t=self.clock.now(),
@@ -96,7 +107,7 @@ class TraceSampler:
                 yaw_deg=math.degrees(truth.attitude[2]) % 360.0,
                 followed_wall=truth.followed_wall,
                 truth_label=truth.label,
-                wall_distance_m=truth.wall_distance_m,
+                wall_distance_m=self._edge_distance(x, y, truth.attitude[2], truth.followed_wall),
                 phase=str(status.phase) if status else "",
                 wall=status.wall if status else 0,
                 depth_ref_m=status.depth_ref_m if status else math.nan,

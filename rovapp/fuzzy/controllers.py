@@ -35,9 +35,9 @@ from typing import Annotated, Literal, Protocol, runtime_checkable
 import numpy as np
 from pydantic import Field, field_validator
 
-from rovapp.models import StrictModel
 from rovapp.fuzzy.reducers import km, nie_tan, wu_mendel
 from rovapp.fuzzy.sets import IT2Triangular
+from rovapp.models import StrictModel
 
 __all__ = [
     "PID",

@@ -13,8 +13,8 @@ from typing import ClassVar
 
 from pydantic import Field, field_validator
 
-from rovapp.models import StrictModel
 from rovapp.messages import DepthReading, Topics
+from rovapp.models import StrictModel
 from rovapp.plugins import PluginContext
 from rovapp.sensors.base import DeviceLostError, SupervisedDriver
 from rovapp.sensors.depth import DepthConfig, check_depth_reading, depth_from_pressure

@@ -9,8 +9,8 @@ from typing import Any, ClassVar, Final
 import pynmea2
 from pydantic import Field, field_validator
 
-from rovapp.models import StrictModel
 from rovapp.messages import HeadingReading, Topics
+from rovapp.models import StrictModel
 from rovapp.plugins import PluginContext
 from rovapp.sensors.base import DeviceLostError, SupervisedDriver
 from rovapp.sensors.health import ReconnectConfig

@@ -15,8 +15,8 @@ from pydantic import Field
 
 from rovapp.bus import Bus
 from rovapp.clock import Clock
-from rovapp.models import StrictModel
 from rovapp.messages import SensorHealth, SensorState, Topics
+from rovapp.models import StrictModel
 
 __all__ = ["Backoff", "HealthTracker", "ReconnectConfig"]
 

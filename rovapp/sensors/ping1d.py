@@ -15,15 +15,15 @@ from typing import Any, ClassVar
 from brping import definitions as d
 from pydantic import Field, field_validator, model_validator
 
-from rovapp.models import StrictModel
 from rovapp.messages import RangeReading, Topics
+from rovapp.models import StrictModel
+from rovapp.ping_protocol import PING1D_DEFINITIONS
 from rovapp.plugins import PluginContext
 from rovapp.sensors.base import DeviceLostError, SupervisedDriver
 from rovapp.sensors.health import ReconnectConfig
 from rovapp.sensors.links import ByteLink, LinkOpener, opener_from
 from rovapp.sensors.ping_client import PingClient, PingNackError
 from rovapp.sensors.uri import check_connect_uri
-from rovapp.ping_protocol import PING1D_DEFINITIONS
 
 __all__ = ["Ping1DConfig", "Ping1DDriver"]
 

@@ -22,8 +22,9 @@ from typing import Any, ClassVar, Literal
 from brping import definitions as d
 from pydantic import Field, field_validator
 
-from rovapp.models import StrictModel
 from rovapp.messages import SonarScan, Topics
+from rovapp.models import StrictModel
+from rovapp.ping_protocol import PING360_DEFINITIONS
 from rovapp.plugins import PluginContext
 from rovapp.sensors.base import DeviceLostError, SupervisedDriver
 from rovapp.sensors.filters import LowPass, LowPassConfig
@@ -37,7 +38,6 @@ from rovapp.sensors.sonar_detector import (
     transmit_duration_us,
 )
 from rovapp.sensors.uri import check_connect_uri
-from rovapp.ping_protocol import PING360_DEFINITIONS
 
 __all__ = ["Ping360Config", "Ping360Driver", "head_gradians"]
 

@@ -17,15 +17,15 @@ from typing import Any
 from brping import definitions as d
 
 from rovapp.clock import Clock
-from rovapp.sensors.health import HealthTracker
-from rovapp.sensors.links import ByteLink, LinkClosedError
-from rovapp.sensors.timing import wait_with_timeout
 from rovapp.ping_protocol import (
     PingFrame,
     PingFrameParser,
     decode_payload,
     encode_message,
 )
+from rovapp.sensors.health import HealthTracker
+from rovapp.sensors.links import ByteLink, LinkClosedError
+from rovapp.sensors.timing import wait_with_timeout
 
 __all__ = ["PingClient", "PingNackError"]
 

@@ -7,8 +7,8 @@ from typing import Any
 
 from pydantic import Field
 
-from rovapp.models import StrictModel
 from rovapp.messages import MavlinkTelemetry
+from rovapp.models import StrictModel
 from rovapp.plugins import PluginContext
 from rovapp.sensors.base import DeviceLostError, SupervisedDriver
 from rovapp.sensors.health import ReconnectConfig

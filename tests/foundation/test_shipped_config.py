@@ -17,6 +17,8 @@ def _keys(data: dict[str, Any], prefix: str = "") -> set[str]:
         path = f"{prefix}.{key}" if prefix else key
         if isinstance(value, dict):
             out |= _keys(value, path)  # an empty table spells out nothing
+        elif value is None:
+            continue  # TOML has no null: an absent key is the default None
         else:
             out.add(path)
     return out

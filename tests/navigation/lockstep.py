@@ -178,6 +178,7 @@ async def run(
     fused = bus.latest(Topics.FUSED, "sim")
     trace = Trace()
     ready = asyncio.Event()
+    await loop.prepare()  # load the model before time starts: a deterministic first cycle
     task = asyncio.create_task(loop.run(ready), name="test.control")
     try:
         k = 0

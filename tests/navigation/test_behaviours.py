@@ -210,7 +210,7 @@ def test_geometric_model_separates_walls_and_corners() -> None:
 
 
 async def test_contour_moving_average_over_four_scans(bus: Bus, clock: VirtualClock) -> None:
-    b = ContourBehaviour(ContourConfig(), ctx(bus, clock, None, "contour"))
+    b = ContourBehaviour(ContourConfig(model="geometric"), ctx(bus, clock, None, "contour"))
     out = bus.queue(Topics.CONTOUR, "test")
     b.activate()
     with pytest.raises(PluginError, match="prepare"):
@@ -234,7 +234,7 @@ async def test_contour_moving_average_over_four_scans(bus: Bus, clock: VirtualCl
 
 
 async def test_contour_stale_and_invalid_scans(bus: Bus, clock: VirtualClock) -> None:
-    b = ContourBehaviour(ContourConfig(), ctx(bus, clock, None, "contour"))
+    b = ContourBehaviour(ContourConfig(model="geometric"), ctx(bus, clock, None, "contour"))
     out = bus.queue(Topics.CONTOUR, "test")
     b.prepare()
     b.activate()

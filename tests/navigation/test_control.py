@@ -72,6 +72,7 @@ async def test_run_ticks_on_the_virtual_clock_and_ends_neutral() -> None:
     bus, clock, loop = build()
     out = bus.queue(Topics.FUSED, "test", maxsize=1000)
     ready = asyncio.Event()
+    await loop.prepare()
     task = asyncio.create_task(loop.run(ready), name="test.control")
     await clock.settle()
     assert ready.is_set()

@@ -10,12 +10,12 @@ from hypothesis import strategies as st
 
 from rovapp.clock import VirtualClock
 from rovapp.messages import Topics
+from rovapp.ping_protocol import MAX_PAYLOAD
 from rovapp.sensors.fakes import FakeByteLink, FakeOpener
 from rovapp.sensors.health import HealthTracker
 from rovapp.sensors.ping1d import Ping1DConfig, Ping1DDriver
 from rovapp.sensors.ping_client import PingClient
 from rovapp.sim.ping_devices import PING1D_DEFINITIONS, encode_message
-from rovapp.ping_protocol import MAX_PAYLOAD
 from tests.sensors.helpers import advance, context, running
 
 distances = st.tuples(st.integers(0, 2**32 - 1), st.integers(0, 2**16 - 1))

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-from rovapp.sim.ping_devices.base import PingDeviceCore
 from rovapp.ping_protocol import (
     PING1D_DEFINITIONS,
     PING360_DEFINITIONS,
@@ -12,6 +11,7 @@ from rovapp.ping_protocol import (
     encode_frame,
     encode_message,
 )
+from rovapp.sim.ping_devices.base import PingDeviceCore
 from rovapp.sim.ping_devices.ping1d import Ping1DDevice, Ping1DSource
 from rovapp.sim.ping_devices.ping360 import Ping360Device, Ping360Source
 

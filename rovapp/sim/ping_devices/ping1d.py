@@ -8,8 +8,8 @@ from typing import Any, Protocol
 import numpy as np
 from brping import definitions as d
 
-from rovapp.sim.ping_devices.base import PingDeviceCore
 from rovapp.ping_protocol import PING1D_DEFINITIONS
+from rovapp.sim.ping_devices.base import PingDeviceCore
 
 __all__ = ["Ping1DDevice", "Ping1DReadingLike", "Ping1DSource"]
 

@@ -9,8 +9,8 @@ import numpy as np
 import numpy.typing as npt
 from brping import definitions as d
 
-from rovapp.sim.ping_devices.base import PingDeviceCore
 from rovapp.ping_protocol import PING360_DEFINITIONS
+from rovapp.sim.ping_devices.base import PingDeviceCore
 
 __all__ = ["Ping360Device", "Ping360Source"]
 

@@ -1,0 +1,182 @@
+"""``rovapp demo``: the paper's tank experiment, simulator and app in lockstep, evaluated."""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import json
+import sys
+import tomllib
+from pathlib import Path
+from typing import Any
+
+from rovapp.commands._common import add_config_argument, config_path
+from rovapp.errors import ConfigError, UsageError
+
+__all__ = ["register"]
+
+
+def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    """Add the ``demo`` command."""
+    parser = sub.add_parser(
+        "demo",
+        help="run the paper's tank mission in the simulator (lockstep) and evaluate it",
+        description="Run the whole application against the built-in simulator on one virtual "
+        "clock, as fast as the CPU allows and deterministic for a seed: from a random start "
+        "pose, the mission of the config (default: 2 circuits at 0.0 m, then 2 at 2.0 m, "
+        "walls 1-2-3-4, d_w = 0.65 m), with on-board FIT2-FELM contour classification. "
+        "Prints a summary (circuits, collisions, corners, RMSEs after settling, on-board "
+        "accuracy, confusion matrix). Exit 0 when every planned circuit completed without a "
+        "collision, 1 otherwise.",
+    )
+    add_config_argument(parser)
+    parser.add_argument(
+        "--seed", type=int, default=1, metavar="N", help="start pose and noise seed (default 1)"
+    )
+    parser.add_argument(
+        "--direction",
+        choices=("1-2-3-4", "4-3-2-1"),
+        default=None,
+        help="circuit direction (default: the config's); sensors are mounted on the wall side",
+    )
+    parser.add_argument("--json", action="store_true", help="print the summary as JSON")
+    parser.add_argument(
+        "--out", type=Path, metavar="DIR", help="write figures like the paper's Figs. 5-7"
+    )
+    parser.add_argument(
+        "--compare",
+        action="store_true",
+        help="run IT2 fuzzy PD, type-1 fuzzy PD and PID at three sensor-noise levels; print a table",
+    )
+    parser.add_argument(
+        "--seeds", type=int, default=3, metavar="K", help="runs per --compare cell (default 3)"
+    )
+    parser.add_argument(
+        "--max-sim-s",
+        type=float,
+        default=3600.0,
+        metavar="S",
+        help="simulated-time limit (default 3600)",
+    )
+    parser.set_defaults(handler=_run)
+
+
+def _raw(path: Path) -> dict[str, Any]:
+    try:
+        return tomllib.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise ConfigError(
+            str(path), "file not found (run from the repository, or pass --config)"
+        ) from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ConfigError(str(path), f"cannot read: {exc}") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(str(path), f"invalid TOML: {exc}") from None
+
+
+def _variant(
+    data: dict[str, Any], path: Path, seed: int, direction: str | None, overrides: dict[str, Any]
+) -> Any:
+    from rovapp.config import parse_config
+    from rovapp.demo import variants
+
+    more = dict(variants.start_overrides(seed, data))
+    if direction is not None:
+        more |= variants.direction_overrides(direction, data)
+    more |= overrides
+    merged = variants.apply(data, more)
+    merged.setdefault("app", {})["log_level"] = merged.get("app", {}).get("log_level", "warning")
+    return parse_config(merged, str(path))
+
+
+def _run(args: argparse.Namespace) -> int:
+    from rovapp.logs import configure_logging
+
+    if args.seed < 0:
+        raise UsageError(f"--seed must be >= 0, got {args.seed}")
+    path = config_path(args)
+    data = _raw(path)
+    configure_logging("warning", "console" if sys.stderr.isatty() else "json")
+    if args.compare:
+        return _compare(args, path, data)
+    loaded = _variant(data, path, args.seed, args.direction, {})
+    summary, trace = asyncio.run(_one(loaded, args.max_sim_s))
+    if args.out is not None:
+        from rovapp.demo.plots import write_plots
+
+        root = loaded.root
+        write_plots(
+            trace,
+            args.out,
+            tank=(root.sim.tank.length_x_m, root.sim.tank.width_y_m),
+            wall_distance=root.mission.wall_distance_m,
+            confusion=summary["confusion_matrix"],
+        )
+        (args.out / "summary.json").write_text(
+            json.dumps(summary, indent=2) + "\n", encoding="utf-8"
+        )
+    if args.json:
+        print(json.dumps(summary, indent=2))
+    else:
+        _print_summary(summary)
+    ok = summary["circuits_completed"] >= summary["circuits_planned"] and summary["collisions"] == 0
+    return 0 if ok else 1
+
+
+async def _one(loaded: Any, max_sim_s: float) -> tuple[dict[str, Any], Any]:
+    from rovapp.demo.lockstep import run_lockstep
+
+    result = await run_lockstep(loaded, max_sim_s=max_sim_s)
+    return result.summary, result.trace
+
+
+def _print_summary(s: dict[str, Any]) -> None:
+    c = s["corners"]
+    cm = s["confusion_matrix"]
+
+    def fmt(v: Any, unit: str = "") -> str:
+        return "n/a" if v is None else f"{v}{unit}"
+
+    lines = [
+        f"circuits          {s['circuits_completed']}/{s['circuits_planned']} ({s['direction']}), "
+        f"exit: {s['exit_reason']}",
+        f"collisions        {s['collisions']}",
+        f"corners           detected {c['detected']}, missed {c['missed']}, false {c['false']}"
+        f" (recall {fmt(s['corner_recall'])})",
+        f"wall distance     RMSE {fmt(s['wall_distance_rmse_m'], ' m')}",
+        f"depth             RMSE {fmt(s['depth_rmse_m'], ' m')}",
+        f"heading           RMSE {fmt(s['heading_rmse_deg'], '°')}",
+        f"on-board accuracy {fmt(s['onboard_accuracy'])} over {s['classifications']} scans; "
+        f"confusion [[{cm[0][0]}, {cm[0][1]}], [{cm[1][0]}, {cm[1][1]}]] (rows true wall/corner)",
+        f"time              {s['sim_time_s']} s simulated in {s['wall_time_s']} s "
+        f"({s['real_time_factor']}x real time)",
+    ]
+    print("\n".join(lines))
+
+
+def _compare(args: argparse.Namespace, path: Path, data: dict[str, Any]) -> int:
+    from rovapp.demo import variants
+    from rovapp.demo.compare import aggregate, format_table
+
+    rows = []
+    for kind in variants.CONTROLLER_KINDS:
+        for label, level in variants.NOISE_LEVELS.items():
+            runs = []
+            for seed in range(args.seed, args.seed + args.seeds):
+                overrides = variants.controller_overrides(kind, data) | variants.noise_overrides(
+                    level, data
+                )
+                loaded = _variant(data, path, seed, args.direction, overrides)
+                summary, _ = asyncio.run(_one(loaded, args.max_sim_s))
+                runs.append(summary)
+                print(
+                    f"  {kind:4} noise {label:7} seed {seed}: {summary['circuits_completed']}/"
+                    f"{summary['circuits_planned']} circuits, {summary['collisions']} collisions",
+                    file=sys.stderr,
+                )
+            rows.append(aggregate(kind, label, runs))
+    if args.json:
+        print(json.dumps(rows, indent=2))
+    else:
+        print(format_table(rows))
+    return 0
