@@ -61,16 +61,17 @@ def main() -> None:
     drain_ns = _median_ns(publish_and_drain)
     dc_ns = _median_ns(lambda: RangeDC(0.0, 1.0, 0.9))
     pd_ns = _median_ns(lambda: RangeModel(stamp=0.0, distance_m=1.0, confidence=0.9))
+    machine = f"{platform.machine()} {platform.processor() or ''}".strip()
+    print(f"machine: {machine}, python {platform.python_version()}")
     print(
-        f"machine: {platform.machine()} {platform.processor() or ''} python {platform.python_version()}"
-    )
-    print(
-        f"publish to 4 subscribers (2 latest, 2 queue), median: {publish_ns / 1000:.2f} µs  (target ≤ 5 µs)"
+        f"publish to 4 subscribers (2 latest, 2 queue), median: {publish_ns / 1000:.2f} µs"
+        "  (target ≤ 5 µs)"
     )
     print(f"publish + 4 reads, median:                          {drain_ns / 1000:.2f} µs")
     print(f"message construction, frozen slotted dataclass:     {dc_ns / 1000:.3f} µs")
     print(
-        f"message construction, frozen pydantic model:        {pd_ns / 1000:.3f} µs  ({pd_ns / dc_ns:.1f}× the dataclass)"
+        f"message construction, frozen pydantic model:        {pd_ns / 1000:.3f} µs"
+        f"  ({pd_ns / dc_ns:.1f}× the dataclass)"
     )
 
 

@@ -3,8 +3,9 @@
 :func:`build_plugins` builds drivers and behaviours from config; :class:`App` runs them with the
 vehicle link, output stage and control loop.
 
-Start order: vehicle link and output stage (so neutral can always be sent) → sensor drivers
-(each signals readiness) → control loop, only once every driver is ready. Shutdown order on
+Start order: sensor drivers start at once; the vehicle stage starts in order — link (ready at
+the first autopilot heartbeat), output stage (neutral flows from then on), then mode and arming;
+the control loop starts only once all of them and every driver signalled readiness. Shutdown order on
 SIGINT/SIGTERM, a crash, or the mission finishing: **output to neutral and disarm first**, then the
 control loop, then drivers, then the vehicle link, then logs — each stage bounded by its timeout
 from ``[app.shutdown]``, so a stuck component can delay the exit but never the neutral command.
@@ -144,14 +145,22 @@ class App:
         failed: BaseException | None = None
         try:
             async with asyncio.TaskGroup() as tg:
-                front = [*self.parts.vehicle]
-                if self.parts.output is not None:
-                    front.append(self.parts.output)
-                vready = await self._start(tg, front, "vehicle", vehicle_tasks)
-                sready = await self._start(tg, self.parts.sensors, "sensor", sensor_tasks)
                 watcher = tg.create_task(stop.wait(), name="app.stop-signal")
+                sready = await self._start(tg, self.parts.sensors, "sensor", sensor_tasks)
                 try:
-                    await self._race(self._wait_ready([*vready, *sready], "drivers"), watcher)
+                    # The vehicle stage starts in order: the link (ready at the first autopilot
+                    # heartbeat), then the output stage (sending neutral from then on), then
+                    # the rest (mode and arming) — so nothing is armed before neutral flows.
+                    front = [*self.parts.vehicle[:1]]
+                    if self.parts.output is not None:
+                        front.append(self.parts.output)
+                    front += self.parts.vehicle[1:]
+                    for svc in front:
+                        ready = await self._start(tg, [svc], "vehicle", vehicle_tasks)
+                        await self._race(self._wait_ready(ready, svc.name), watcher)
+                        if stop.is_set():
+                            break
+                    await self._race(self._wait_ready(sready, "drivers"), watcher)
                     if not stop.is_set():
                         cready = await self._start(tg, self.parts.control, "control", control_tasks)
                         await self._race(self._wait_ready(cready, "control"), watcher)

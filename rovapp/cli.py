@@ -30,6 +30,7 @@ COMMANDS: tuple[str, ...] = (
     "config",
     "plugins",
     "install-service",
+    "bench",
 )
 
 

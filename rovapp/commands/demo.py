@@ -39,6 +39,13 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         default=None,
         help="circuit direction (default: the config's); sensors are mounted on the wall side",
     )
+    parser.add_argument(
+        "--obstacle",
+        action="store_true",
+        help="the obstacle variant (paper Fig. 8b): a box on the 2 m path, a forward Ping1D and "
+        "the example obstacle-avoidance plugin (plugins/rovapp-obstacle-avoidance); the tank "
+        "is stretched to 5 m so the obstacle can be seen and passed between corners",
+    )
     parser.add_argument("--json", action="store_true", help="print the summary as JSON")
     parser.add_argument(
         "--out", type=Path, metavar="DIR", help="write figures like the paper's Figs. 5-7"
@@ -46,7 +53,8 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     parser.add_argument(
         "--compare",
         action="store_true",
-        help="run IT2 fuzzy PD, type-1 fuzzy PD and PID at three sensor-noise levels; print a table",
+        help="run IT2 fuzzy PD, type-1 fuzzy PD and PID at three sensor-noise levels; "
+        "print a table",
     )
     parser.add_argument(
         "--seeds", type=int, default=3, metavar="K", help="runs per --compare cell (default 3)"
@@ -75,11 +83,19 @@ def _raw(path: Path) -> dict[str, Any]:
 
 
 def _variant(
-    data: dict[str, Any], path: Path, seed: int, direction: str | None, overrides: dict[str, Any]
+    data: dict[str, Any],
+    path: Path,
+    seed: int,
+    direction: str | None,
+    overrides: dict[str, Any],
+    *,
+    obstacle: bool = False,
 ) -> Any:
     from rovapp.config import parse_config
     from rovapp.demo import variants
 
+    if obstacle:
+        data = variants.apply(data, variants.obstacle_overrides(data))
     more = dict(variants.start_overrides(seed, data))
     if direction is not None:
         more |= variants.direction_overrides(direction, data)
@@ -99,7 +115,7 @@ def _run(args: argparse.Namespace) -> int:
     configure_logging("warning", "console" if sys.stderr.isatty() else "json")
     if args.compare:
         return _compare(args, path, data)
-    loaded = _variant(data, path, args.seed, args.direction, {})
+    loaded = _variant(data, path, args.seed, args.direction, {}, obstacle=args.obstacle)
     summary, trace = asyncio.run(_one(loaded, args.max_sim_s))
     if args.out is not None:
         from rovapp.demo.plots import write_plots
@@ -166,7 +182,9 @@ def _compare(args: argparse.Namespace, path: Path, data: dict[str, Any]) -> int:
                 overrides = variants.controller_overrides(kind, data) | variants.noise_overrides(
                     level, data
                 )
-                loaded = _variant(data, path, seed, args.direction, overrides)
+                loaded = _variant(
+                    data, path, seed, args.direction, overrides, obstacle=args.obstacle
+                )
                 summary, _ = asyncio.run(_one(loaded, args.max_sim_s))
                 runs.append(summary)
                 print(

@@ -24,7 +24,8 @@ def aggregate(kind: str, noise: str, runs: Sequence[dict[str, Any]]) -> dict[str
         "noise": noise,
         "runs": len(runs),
         "completed_runs": done,
-        "circuits": f"{sum(r['circuits_completed'] for r in runs)}/{sum(r['circuits_planned'] for r in runs)}",
+        "circuits": f"{sum(r['circuits_completed'] for r in runs)}/"
+        f"{sum(r['circuits_planned'] for r in runs)}",
         "collisions": sum(r["collisions"] for r in runs),
         "wall_distance_rmse_m": _mean([r["wall_distance_rmse_m"] for r in runs]),
         "depth_rmse_m": _mean([r["depth_rmse_m"] for r in runs]),

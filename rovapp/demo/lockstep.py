@@ -63,6 +63,7 @@ async def run_lockstep(
     max_sim_s: float = 3600.0,
     step_s: float = 1.0,
     on_step: Callable[[float, SimRunner, App], None] | None = None,
+    stop: asyncio.Event | None = None,
 ) -> DemoResult:
     """Run the mission of ``loaded`` against the simulator of ``loaded.root.sim`` in lockstep.
 
@@ -72,6 +73,7 @@ async def run_lockstep(
         step_s: how much virtual time each advance covers (every deadline inside it is still
             honoured in order; this only sets how often ``on_step`` runs).
         on_step: called after each advance — tests inject faults or stop requests here.
+        stop: set it to stop the app as SIGTERM would (the default: a private event).
     """
     root = loaded.root
     clock = VirtualClock()
@@ -83,6 +85,9 @@ async def run_lockstep(
         _uri("udp", ep.bind_address, ep.ping1d_port): lambda: runner.memory_link("ping1d"),
         _uri("udp", ep.bind_address, ep.ping360_port): lambda: runner.memory_link("ping360"),
     }
+    if runner.ping1d_forward is not None and ep.ping1d_forward_port is not None:
+        forward = _uri("udp", ep.bind_address, ep.ping1d_forward_port)
+        ends[forward] = lambda: runner.memory_link("ping1d_forward")
     services: dict[str, object] = {
         "vehicle.transport": runner.memory_link("mavlink"),
         LINK_OPENER_SERVICE: datagram_opener(ends),
@@ -95,7 +100,7 @@ async def run_lockstep(
             await prepare()  # model loading off the virtual clock: a deterministic start
     app = App(loaded, parts, bus, clock)
     sampler = TraceSampler(runner.sim, bus, clock)
-    stop = asyncio.Event()
+    stop = stop if stop is not None else asyncio.Event()
     wall0 = time.perf_counter()
     status = 1
     async with asyncio.TaskGroup() as tg:
@@ -111,8 +116,13 @@ async def run_lockstep(
             if on_step is not None:
                 on_step(clock.now(), runner, app)
         status = app_task.result()
-        # Let the simulator see the last neutral frames and the disarm before it stops.
-        await clock.advance(1.0)
+        # Keep the world running a little after the app ended: the simulator sees the last
+        # neutral frames and the disarm (and its own failsafes act), observed by ``on_step``.
+        tail_end = clock.now() + 1.0
+        while clock.now() < tail_end:
+            await clock.advance(min(step_s, tail_end - clock.now()))
+            if on_step is not None:
+                on_step(clock.now(), runner, app)
         sampler_task.cancel()
         runner.stop()
         await clock.advance(runner.frame_dt)

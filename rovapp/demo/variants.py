@@ -11,6 +11,7 @@ import math
 from collections.abc import Mapping
 from typing import Any
 
+from rovapp.arbiter import ArbiterConfig
 from rovapp.demo.lockstep import random_start
 from rovapp.sim.config import SimConfig
 
@@ -21,6 +22,7 @@ __all__ = [
     "controller_overrides",
     "direction_overrides",
     "noise_overrides",
+    "obstacle_overrides",
     "start_overrides",
 ]
 
@@ -105,3 +107,87 @@ def controller_overrides(kind: str, data: Mapping[str, Any]) -> dict[str, Any]:
             spec = {"kind": "pid", "kp": gu * gde / 2, "ki": gu * ge / (2 * _CONTROL_DT)}
         out[f"behaviours.{name}.controller"] = spec
     return out
+
+
+#: The obstacle variant's tank: wall 1 (x = length) and wall 3 stretched to 5 m, because on
+#: the paper's 2.5 m walls the path between two corners (≈0.9 m at d_w = 0.65 m) is shorter than
+#: vehicle + obstacle + the forward Ping1D's 0.5 m blind zone: nothing could be passed there.
+OBSTACLE_TANK_WIDTH_M = 5.0
+#: The box on wall 1's path: 0.2 m along the path, 0.5 m across it, from the floor up to
+#: 1.6 m depth, so the 2 m circuits must climb over it and the 0.4 m ones pass well above.
+OBSTACLE_TOP_M = 1.6
+
+
+def obstacle_overrides(data: Mapping[str, Any], *, avoid: bool = True) -> dict[str, Any]:
+    """The obstacle variant (the paper's Fig. 8b): a box on the 2 m path, the forward Ping1D on.
+
+    Sets the simulated tank, box and forward Ping1D model (``sim.sensors.ping1d_forward``,
+    served on ``sim.endpoints.ping1d_forward_port``), a second Ping1D driver
+    ``[sensors.ping1d_forward]`` publishing on ``sensors.ping1d_forward``, the
+    ``[behaviours.obstacle]`` table of the ``obstacle_avoidance`` plugin
+    (plugins/rovapp-obstacle-avoidance), and the rule base extended with an ``obstacle`` input:
+    every rule of ``data`` twice, as is when the path is clear, and with the depth and cruise
+    behaviours off and ``obstacle`` owning heave and surge when it is near.
+
+    Args:
+        data: the raw config data the overrides will be applied to.
+        avoid: False for the same world (tank, box, forward Ping1D model) with the unchanged
+            navigation — no forward driver, no plugin, the default rule base: the baseline
+            that shows what the plugin changes.
+
+    Returns:
+        Dotted overrides for :func:`apply`.
+    """
+    sim = _sim(data)
+    tank = sim.tank
+    ep = dict(dict(data.get("sim", {})).get("endpoints", {}))
+    host = str(ep.get("bind_address", "127.0.0.1"))
+    port = int(ep.get("ping1d_forward_port", 9091))
+    mission = dict(data.get("mission", {}))
+    d_w = float(dict(mission.get("wall_distance_m", {})).get("1", 0.65))
+    # Wall 1 is x = length; the Ping1D (port, 0.17 m off the centre line) holds d_w from it.
+    path_x = tank.length_x_m - d_w - abs(sim.sensors.ping1d.position_m[1])
+    box = {
+        "kind": "box",
+        "center_m": [path_x, OBSTACLE_TANK_WIDTH_M / 2, (OBSTACLE_TOP_M + tank.depth_m) / 2],
+        "size_m": [0.5, 0.2, tank.depth_m - OBSTACLE_TOP_M],
+    }
+    world: dict[str, Any] = {
+        "sim.tank.width_y_m": OBSTACLE_TANK_WIDTH_M,
+        "sim.tank.obstacles": [box],
+        "sim.sensors.ping1d_forward.enabled": True,
+        "sim.endpoints.ping1d_forward_port": port,
+    }
+    if not avoid:
+        return world
+    driver = dict(dict(data.get("sensors", {})).get("ping1d", {}))
+    driver.update(
+        {
+            "plugin": "ping1d",
+            "enabled": True,
+            "connect": f"udp:{host}:{port}",
+            "topic": "sensors.ping1d_forward",
+        }
+    )
+    arbiter = ArbiterConfig.model_validate(dict(data.get("arbiter", {})))
+    inputs = {name: spec.model_dump(mode="json") for name, spec in arbiter.inputs.items()}
+    inputs["obstacle"] = {
+        "source": "obstacle",
+        "terms": ["clear", "near"],
+        "start": 0.3,
+        "full": 0.7,
+        "absolute": True,
+    }
+    rules: list[dict[str, Any]] = []
+    for rule in arbiter.rules:
+        clear = {**rule.then, "obstacle": 1.0}
+        near = {**rule.then, "obstacle": 1.0, "depth": 0.0, "cruise": 0.0}
+        rules.append({"if": {**rule.if_, "obstacle": "clear"}, "then": clear})
+        rules.append({"if": {**rule.if_, "obstacle": "near"}, "then": near})
+    return {
+        **world,
+        "sensors.ping1d_forward": driver,
+        "behaviours.obstacle": {"plugin": "obstacle_avoidance", "enabled": True},
+        "arbiter.inputs": inputs,
+        "arbiter.rules": rules,
+    }

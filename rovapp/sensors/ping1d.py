@@ -2,7 +2,8 @@
 
 Each session configures the device (speed of sound, ping interval, auto or fixed range), then
 asks for ``distance`` once per ``interval_s`` on the clock and publishes what comes back, after
-range and confidence checks, as :class:`~rovapp.messages.RangeReading` on ``Topics.PING1D``.
+range and confidence checks, as :class:`~rovapp.messages.RangeReading` on ``Topics.PING1D`` —
+or on the configured ``topic``, so a second, forward-looking Ping1D can feed another behaviour.
 It uses 1212 rather than ``distance_simple`` (1211), whose brping 0.2.5 decoding is wrong.
 """
 
@@ -15,6 +16,7 @@ from typing import Any, ClassVar
 from brping import definitions as d
 from pydantic import Field, field_validator, model_validator
 
+from rovapp.bus import Topic
 from rovapp.messages import RangeReading, Topics
 from rovapp.models import StrictModel
 from rovapp.ping_protocol import PING1D_DEFINITIONS
@@ -34,6 +36,12 @@ class Ping1DConfig(StrictModel):
     connect: str = Field(
         "udp:127.0.0.1:9090",
         description="udp:HOST:PORT (BlueOS bridge, rovapp sim) or serial:DEVICE:BAUD",
+    )
+    topic: str = Field(
+        Topics.PING1D.name,
+        pattern=r"^[a-z][a-z0-9_]*(\.[a-z][a-z0-9_]*)+$",
+        description="bus topic of the readings; a second Ping1D (e.g. looking forward) "
+        "publishes on its own topic, e.g. sensors.ping1d_forward",
     )
     interval_s: float = Field(0.1, ge=0.02, le=10.0, description="request period, s")
     speed_of_sound_m_s: float = Field(
@@ -98,6 +106,13 @@ class Ping1DDriver(SupervisedDriver[ByteLink]):
         super().__init__(ctx, config.reconnect, health_period_s=config.health_period_s, rng=rng)
         self.config = config
         self._opener = opener if opener is not None else opener_from(ctx.services)
+        # The built-in topic object when it is the default, so subscribers of Topics.PING1D
+        # and this driver agree on one Topic value.
+        self.topic = (
+            Topics.PING1D
+            if config.topic == Topics.PING1D.name
+            else Topic(config.topic, RangeReading)
+        )
 
     async def _open(self) -> ByteLink:
         return await self._opener(self.config.connect)
@@ -188,4 +203,4 @@ class Ping1DDriver(SupervisedDriver[ByteLink]):
             )
         else:
             reading = RangeReading(stamp, distance_m, confidence_pct / 100.0, source=self.name)
-            self._publish(Topics.PING1D, reading, stamp)
+            self._publish(self.topic, reading, stamp)

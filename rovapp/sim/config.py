@@ -18,6 +18,7 @@ __all__ = [
     "BoxObstacle",
     "CompassConfig",
     "CylinderObstacle",
+    "ForwardPing1DConfig",
     "Obstacle",
     "Ping1DConfig",
     "Ping360Config",
@@ -321,10 +322,29 @@ class Bar30Config(_Frozen):
     rate_hz: float = Field(default=50.0, gt=0.0, le=100.0, description="Output rate, Hz.")
 
 
+class ForwardPing1DConfig(Ping1DConfig):
+    """A second, forward-looking Ping1D (obstacle avoidance, the paper's Fig. 8b); off by default.
+
+    Same model as the wall-side one; the defaults put it on the bow looking straight ahead.
+    """
+
+    enabled: bool = Field(default=False, description="Simulate the forward Ping1D at all.")
+    position_m: BodyVec3 = Field(
+        default=(0.23, 0.0, 0.05), description="Transducer position in the body frame (bow), m."
+    )
+    yaw_deg: float = Field(
+        default=0.0, ge=-180.0, le=180.0, description="Beam bearing from the bow (0 = ahead)."
+    )
+
+
 class SensorsConfig(_Frozen):
     """All sensor models."""
 
     ping1d: Ping1DConfig = Field(default_factory=Ping1DConfig, description="Echosounder.")
+    ping1d_forward: ForwardPing1DConfig = Field(
+        default_factory=ForwardPing1DConfig,
+        description="Optional forward-looking echosounder (enabled = true to simulate it).",
+    )
     ping360: Ping360Config = Field(default_factory=Ping360Config, description="Scanning sonar.")
     compass: CompassConfig = Field(default_factory=CompassConfig, description="Compass.")
     bar30: Bar30Config = Field(default_factory=Bar30Config, description="Depth sensor.")

@@ -67,6 +67,9 @@ class EndpointsConfig(BaseModel):
         mavlink_tcp_port: TCP port of the MAVLink server (SITL's 5760), or ``None`` for none.
         ping1d_port: UDP port of the simulated Ping1D (BlueOS counts down from 9090).
         ping360_port: UDP port of the simulated Ping360 (BlueOS counts up from 9092).
+        ping1d_forward_port: UDP port of the optional forward-looking Ping1D (BlueOS would
+            give a second Ping1D 9091); served only when ``sim.sensors.ping1d_forward`` is
+            enabled.
         peer_timeout: seconds after which a silent UDP client no longer gets telemetry.
         loop_rate_hz: highest rate of the simulator's frame (autopilot and device ticks); the
             frame is a whole number of physics steps, so it is at most the physics rate.
@@ -83,6 +86,7 @@ class EndpointsConfig(BaseModel):
     mavlink_tcp_port: int | None = Field(5760, ge=0, le=65535)
     ping1d_port: int | None = Field(9090, ge=0, le=65535)
     ping360_port: int | None = Field(9092, ge=0, le=65535)
+    ping1d_forward_port: int | None = Field(9091, ge=0, le=65535)
     peer_timeout: float = Field(10.0, gt=0.0)
     loop_rate_hz: float = Field(200.0, gt=0.0, le=2000.0)
     autopilot: AutopilotSettings = AutopilotSettings()

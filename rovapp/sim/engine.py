@@ -31,7 +31,8 @@ from rovapp.sim.world import World
 
 __all__ = ["Simulation"]
 
-_STREAMS = ("ping1d", "ping360", "compass", "bar30", "spare")
+# Appending keeps the earlier streams' seeds: SeedSequence children depend on their index only.
+_STREAMS = ("ping1d", "ping360", "compass", "bar30", "spare", "ping1d_forward")
 
 
 class Simulation:
@@ -62,6 +63,11 @@ class Simulation:
         rngs = {name: np.random.default_rng(s) for name, s in zip(_STREAMS, seeds, strict=True)}
         sen = config.sensors
         self._ping1d = Ping1DModel(sen.ping1d, rngs["ping1d"])
+        self._ping1d_forward = (
+            Ping1DModel(sen.ping1d_forward, rngs["ping1d_forward"])
+            if sen.ping1d_forward.enabled
+            else None
+        )
         self._ping360 = Ping360Model(
             sen.ping360, tank.sound_speed_m_s, tank.wall_reflectivity, rngs["ping360"]
         )
@@ -174,6 +180,23 @@ class Simulation:
         """One Ping1D reading (distance along its beam, confidence, valid flag)."""
         b = self._body
         return self._ping1d.measure(self.world, (b.x, b.y, b.z), b.rot)
+
+    @property
+    def has_ping1d_forward(self) -> bool:
+        """Whether the optional forward-looking Ping1D is simulated."""
+        return self._ping1d_forward is not None
+
+    def ping1d_forward(self) -> Ping1DReading:
+        """One reading of the forward-looking Ping1D.
+
+        Raises:
+            RuntimeError: ``sensors.ping1d_forward.enabled`` is false.
+        """
+        if self._ping1d_forward is None:
+            msg = "the forward Ping1D is not enabled (sim.sensors.ping1d_forward.enabled)"
+            raise RuntimeError(msg)
+        b = self._body
+        return self._ping1d_forward.measure(self.world, (b.x, b.y, b.z), b.rot)
 
     def ping360(
         self,

@@ -24,6 +24,7 @@ from rovapp.sim.config import SimConfig
 from rovapp.sim.endpoints_config import EndpointsConfig
 from rovapp.sim.engine import Simulation
 from rovapp.sim.ping_devices import Ping1DDevice, Ping360Device
+from rovapp.sim.state import Ping1DReading
 from rovapp.sim.transports import (
     CoreEndpoint,
     MemoryDatagramEnd,
@@ -34,7 +35,7 @@ from rovapp.sim.transports import (
 
 __all__ = ["EndpointName", "FrameStats", "SimRunner"]
 
-EndpointName = Literal["mavlink", "ping1d", "ping360"]
+EndpointName = Literal["mavlink", "ping1d", "ping360", "ping1d_forward"]
 #: Most physics steps one frame may take to catch up after a stall (real time only).
 _MAX_CATCH_UP: Final = 50
 _LATENESS_SAMPLES: Final = 200_000
@@ -108,6 +109,13 @@ class SimRunner:
             "ping1d": CoreEndpoint("ping1d", self.ping1d, clock),
             "ping360": CoreEndpoint("ping360", self.ping360, clock),
         }
+        #: The optional forward-looking Ping1D (``sim.sensors.ping1d_forward.enabled``).
+        self.ping1d_forward: Ping1DDevice | None = None
+        if self.sim.has_ping1d_forward:
+            self.ping1d_forward = Ping1DDevice(_ForwardSource(self.sim), seed=config.seed + 1)
+            self.endpoints["ping1d_forward"] = CoreEndpoint(
+                "ping1d_forward", self.ping1d_forward, clock
+            )
         steps = max(1, round(1.0 / ep.loop_rate_hz / self.sim.physics_dt))
         self.frame_dt = steps * self.sim.physics_dt
         self._udp: dict[str, UdpCoreServer] = {}
@@ -162,10 +170,11 @@ class SimRunner:
             "mavlink": ep.mavlink_udp_port,
             "ping1d": ep.ping1d_port,
             "ping360": ep.ping360_port,
+            "ping1d_forward": ep.ping1d_forward_port,
         }
         targets = tuple(_host_port(t) for t in ep.mavlink_udp_out)
         for name, port in ports.items():
-            if port is None:
+            if port is None or name not in self.endpoints:
                 continue
             server = UdpCoreServer(
                 self.endpoints[name],
@@ -203,6 +212,8 @@ class SimRunner:
         self.autopilot.tick(now)
         self.ping1d.tick(now)
         self.ping360.tick(now)
+        if self.ping1d_forward is not None:
+            self.ping1d_forward.tick(now)
         for endpoint in self.endpoints.values():
             endpoint.flush()
         self._frames += 1
@@ -249,6 +260,17 @@ class SimRunner:
             await self._close()
             for pair in self._pairs:
                 pair.app.close()
+
+
+class _ForwardSource:
+    # the Ping1D core asks its source for ``ping1d()``; this one answers with the forward beam
+    __slots__ = ("_sim",)
+
+    def __init__(self, sim: Simulation) -> None:
+        self._sim = sim
+
+    def ping1d(self) -> Ping1DReading:
+        return self._sim.ping1d_forward()
 
 
 class _SendTo:

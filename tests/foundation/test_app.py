@@ -5,6 +5,7 @@ import json
 import os
 import selectors
 import signal
+import socket
 import subprocess
 import sys
 import time
@@ -157,15 +158,51 @@ def _read_events(proc: subprocess.Popen[bytes], until: str, limit_s: float) -> l
     raise AssertionError(f"no {until!r} event within {limit_s}s: {events}")
 
 
+def _free_ports(n: int) -> list[int]:
+    socks = [socket.socket(socket.AF_INET, socket.SOCK_DGRAM) for _ in range(n)]
+    try:
+        for sock in socks:
+            sock.bind(("127.0.0.1", 0))
+        return [sock.getsockname()[1] for sock in socks]
+    finally:
+        for sock in socks:
+            sock.close()
+
+
 def test_sigterm_gives_clean_staged_shutdown(tmp_path: Path) -> None:
+    # The real thing: `rovapp sim` in its own process, `rovapp run` against it over UDP.
+    app_port, sim_port, p1, p2 = _free_ports(4)
+    (tcp_port,) = _free_ports(1)
     config = tmp_path / "config.toml"
     config.write_text(
-        'version = 1\n[app]\nlog_level = "debug"\n'
-        '[sensors.depth]\nplugin = "fixture_depth_sensor"\nrate_hz = 50\n',
+        f"""version = 1
+[app]
+log_level = "debug"
+[vehicle]
+connection = "udpin:127.0.0.1:{app_port}"
+[sim.endpoints]
+mavlink_udp_port = {sim_port}
+mavlink_udp_out = ["127.0.0.1:{app_port}"]
+mavlink_tcp_port = {tcp_port}
+ping1d_port = {p1}
+ping360_port = {p2}
+[ops.status]
+enabled = false
+[sensors.depth]
+plugin = "fixture_depth_sensor"
+rate_hz = 50
+""",
         encoding="utf-8",
     )
     env = {**os.environ, "PYTHONPATH": str(PLUGIN_DIST)}
     env.pop("ROVAPP_LOG_LEVEL", None)
+    env.pop("NOTIFY_SOCKET", None)
+    sim = subprocess.Popen(
+        [sys.executable, "-m", "rovapp", "sim", "--config", str(config)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.DEVNULL,
+        env=env,
+    )
     proc = subprocess.Popen(
         [sys.executable, "-m", "rovapp", "run", "--config", str(config)],
         stdout=subprocess.DEVNULL,
@@ -173,17 +210,26 @@ def test_sigterm_gives_clean_staged_shutdown(tmp_path: Path) -> None:
         env=env,
     )
     try:
-        started = _read_events(proc, "running", 30.0)
+        started = _read_events(proc, "running", 60.0)
+        names = [e["event"] for e in started]
+        assert "armed" in names
         assert any(e["event"] == "ready" and e.get("stage") == "drivers" for e in started)
         proc.send_signal(signal.SIGTERM)
         rest = _read_events(proc, "stopped", 30.0)
         assert proc.wait(timeout=30) == 0
     finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
-        assert proc.stderr is not None
-        proc.stderr.close()
+        for p in (proc, sim):
+            if p.poll() is None:
+                p.send_signal(signal.SIGTERM)
+                try:
+                    p.wait(timeout=20)
+                except subprocess.TimeoutExpired:
+                    p.kill()
+                    p.wait()
+        for stream in (proc.stderr, sim.stdout):
+            assert stream is not None
+            stream.close()
     names = [e["event"] for e in rest]
-    assert names.index("shutdown") < names.index("stopped")
+    # Staged: shutdown begins, neutral then disarm happen, and only then the app stops.
+    assert names.index("shutdown") < names.index("disarmed") < names.index("stopped")
     assert rest[-1]["reason"] == "stop requested"

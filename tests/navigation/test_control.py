@@ -97,6 +97,7 @@ async def test_run_returns_when_the_mission_finishes() -> None:
     cfg = MissionConfig(acquire=False, timeouts=MissionTimeouts(approach_s=0.5, surface_s=0.5))
     bus, clock, loop = build(cfg)
     ready = asyncio.Event()
+    await loop.prepare()
     task = asyncio.create_task(loop.run(ready), name="test.control")
     for _ in range(40):
         if task.done():
@@ -176,6 +177,7 @@ async def test_stale_sensors_bring_every_command_to_neutral() -> None:
     bus, clock, loop = build(MissionConfig(acquire=False, settle_s=0.0))
     out = bus.latest(Topics.FUSED, "test")
     ready = asyncio.Event()
+    await loop.prepare()
     task = asyncio.create_task(loop.run(ready), name="test.control")
     for _ in range(60):  # fed for 3 s: the mission reaches FOLLOW and cruises
         feed(bus, clock.now(), depth=0.5, distance=0.6)

@@ -1,0 +1,77 @@
+"""The issue's acceptance runs: the paper's mission from random starts, both directions.
+
+Each case is one full lockstep mission (2 circuits at the first depth, 2 at 2.0 m) through the
+real drivers, MAVLink link and output stage, with the shipped FIT2-FELM contour model and the
+default sensor noise. Targets: every planned circuit, no collision, wall-distance RMSE < 0.08 m
+and depth RMSE < 0.05 m after settling, corner recall >= 0.95.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from rovapp.cli import main
+from rovapp.config import parse_config
+from rovapp.demo import variants
+from rovapp.demo.lockstep import run_lockstep
+
+SEEDS = range(10)
+
+
+def _loaded(data: dict[str, Any], seed: int, direction: str) -> Any:
+    overrides = variants.start_overrides(seed, data) | variants.direction_overrides(direction, data)
+    return parse_config(variants.apply(data, overrides), "config.toml")
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("direction", ["1-2-3-4", "4-3-2-1"])
+@pytest.mark.parametrize("seed", SEEDS)
+async def test_mission_from_random_start(
+    shipped_config: dict[str, Any], seed: int, direction: str
+) -> None:
+    result = await run_lockstep(_loaded(shipped_config, seed, direction), max_sim_s=1800.0)
+    s = result.summary
+    assert result.exit_status == 0, s
+    assert s["circuits_completed"] == s["circuits_planned"] == 4, s
+    assert s["collisions"] == 0, s
+    assert s["wall_distance_rmse_m"] is not None
+    assert s["wall_distance_rmse_m"] < 0.08, s
+    assert s["depth_rmse_m"] is not None
+    assert s["depth_rmse_m"] < 0.05, s
+    assert s["corner_recall"] is not None
+    assert s["corner_recall"] >= 0.95, s
+    # The finish is neutral then disarm, as the simulated autopilot saw it.
+    assert not result.runner.autopilot.armed
+    assert set(result.runner.sim.motor_pwm) == {1500.0}
+
+
+def test_demo_cli_json_summary_and_figures(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.chdir(Path(__file__).resolve().parents[2])
+    out = tmp_path / "figs"
+    assert main(["demo", "--seed", "3", "--json", "--out", str(out)]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    for key in (
+        "circuits_completed",
+        "circuits_planned",
+        "collisions",
+        "corners",
+        "wall_distance_rmse_m",
+        "depth_rmse_m",
+        "heading_rmse_deg",
+        "onboard_accuracy",
+        "confusion_matrix",
+        "sim_time_s",
+        "wall_time_s",
+    ):
+        assert key in summary
+    assert set(summary["corners"]) == {"detected", "missed", "false"}
+    assert sum(map(sum, summary["confusion_matrix"])) == summary["classifications"] > 0
+    assert summary["onboard_accuracy"] > 0.8
+    for name in ("trajectory.png", "depth.png", "sonar.png", "confusion.png", "summary.json"):
+        assert (out / name).stat().st_size > 1000 or name == "summary.json"
