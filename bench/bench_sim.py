@@ -3,7 +3,7 @@
 Run: ``.venv/bin/python bench/bench_sim.py [--seconds 120]`` (prints figures; no pass/fail).
 Figures are given against wall time and against this process's CPU time; on a shared machine
 the CPU figure is the one that reflects the simulator (the wall figure includes waiting for a
-core).
+core). The stepping loop lives in :mod:`rovapp.bench.simulator` (also run by ``rovapp bench``).
 Target (issue 3): ≥ 200× real time with physics at its native rate and all sensors at their real
 rates: Ping1D 10 Hz, compass 50 Hz, Bar30 50 Hz, state snapshots 50 Hz (telemetry), ground truth
 10 Hz, and the Ping360 pinging back to back at the device's own pace for the profile settings
@@ -15,59 +15,16 @@ from __future__ import annotations
 import argparse
 import platform
 import statistics
-import time
 
-from rovapp.sim import SimConfig, Simulation, StartPose
+from rovapp.bench.simulator import models_rtf
 from rovapp.sim.sensor_models import ping360_reply_time_s
-
-SECTOR = (180.0, 172.0, 164.0, 156.0, 148.0)
 
 
 def run(
     seconds: float, ticks: int, samples: int, baud: int | None, rate_hz: float
 ) -> tuple[float, float]:
     """Simulated seconds per wall second and per CPU second of this process."""
-    sim = Simulation(
-        SimConfig(physics_rate_hz=rate_hz, start=StartPose(x_m=1.0, y_m=0.65, depth_m=1.5))
-    )
-    heads = [sim.ping360_head_angle(a) for a in SECTOR]
-    ping_dt = ping360_reply_time_s(ticks, samples, step_grad=9, baud=baud)
-    sim.set_motor_pwm([1480, 1480, 1520, 1520, 1500, 1500])  # creep along the wall
-    dt = sim.physics_dt
-    periods = {"ping1d": 0.1, "compass": 0.02, "bar30": 0.02, "state": 0.02, "truth": 0.1}
-    due = dict.fromkeys(periods, 0.0)
-    due["ping360"] = 0.0
-    k = 0
-    steps = int(seconds / dt)
-    t0, c0 = time.perf_counter(), time.process_time()
-    for i in range(steps):
-        sim.step(1)
-        now = (i + 1) * dt
-        if now >= due["ping1d"]:
-            sim.ping1d()
-            due["ping1d"] += periods["ping1d"]
-        if now >= due["compass"]:
-            sim.compass()
-            due["compass"] += periods["compass"]
-        if now >= due["bar30"]:
-            sim.bar30()
-            due["bar30"] += periods["bar30"]
-        if now >= due["state"]:
-            _ = sim.state
-            due["state"] += periods["state"]
-        if now >= due["truth"]:
-            sim.truth()
-            due["truth"] += periods["truth"]
-        while now >= due["ping360"]:
-            sim.ping360(
-                heads[k % len(heads)],
-                sample_period_ticks=ticks,
-                number_of_samples=samples,
-                gain_setting=1,
-            )
-            k += 1
-            due["ping360"] += ping_dt
-    return seconds / (time.perf_counter() - t0), seconds / (time.process_time() - c0)
+    return models_rtf(seconds, ticks, samples, baud, rate_hz)
 
 
 def main() -> None:
@@ -99,20 +56,8 @@ def main() -> None:
 
 
 def run_no_sonar(seconds: float, rate_hz: float) -> tuple[float, float]:
-    """Real-time factor of physics plus Ping1D/compass/Bar30/state, no echo profiles."""
-    sim = Simulation(SimConfig(physics_rate_hz=rate_hz))
-    dt = sim.physics_dt
-    steps = int(seconds / dt)
-    t0, c0 = time.perf_counter(), time.process_time()
-    for i in range(steps):
-        sim.step(1)
-        if i % 10 == 0:
-            sim.ping1d()
-        if i % 2 == 0:
-            sim.compass()
-            sim.bar30()
-            _ = sim.state
-    return seconds / (time.perf_counter() - t0), seconds / (time.process_time() - c0)
+    """Real-time factor of physics plus Ping1D/compass/Bar30/state/truth, no echo profiles."""
+    return models_rtf(seconds, rate_hz=rate_hz, sonar=False)
 
 
 if __name__ == "__main__":

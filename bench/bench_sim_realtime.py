@@ -31,7 +31,8 @@ from brping import Ping1D, Ping360
 from brping import definitions as d
 from pymavlink import mavutil
 
-from rovapp.clock import VirtualClock, WallClock
+from rovapp.bench.simulator import runner_rtf
+from rovapp.clock import WallClock
 from rovapp.sim.config import SimConfig
 from rovapp.sim.endpoints_config import AutopilotSettings, EndpointsConfig
 from rovapp.sim.runner import SimRunner
@@ -166,25 +167,11 @@ def client_main(seconds: float, mav_port: int, p1: int, p360: int) -> None:
     print(json.dumps({n: counts[n] / seconds for n in names}))
 
 
-async def lockstep(seconds: float) -> None:
-    clock = VirtualClock()
-    runner = SimRunner(SimConfig(), clock, serve=False)
-    ready = asyncio.Event()
-    async with asyncio.TaskGroup() as tg:
-        tg.create_task(runner.run(ready), name="bench.sim")
-        await ready.wait()
-        link = runner.memory_link("mavlink")
-        n = 0
-        t0 = time.perf_counter()
-        while clock.now() < seconds:
-            await clock.advance(0.1)
-            while link.recv_nowait() is not None:
-                n += 1
-        wall = time.perf_counter() - t0
-        runner.stop()
+def lockstep(seconds: float) -> None:
+    wall, cpu = runner_rtf(seconds)
     print(
-        f"lockstep, {seconds:.0f} s simulated in {wall:.2f} s wall: {seconds / wall:.0f}x real "
-        f"time (autopilot + telemetry to one in-memory client, {n} datagrams; Pings idle)"
+        f"lockstep, {seconds:.0f} s simulated: {wall:.0f}x real time (CPU {cpu:.0f}x; "
+        "autopilot + telemetry to one in-memory client; Pings idle)"
     )
 
 
@@ -198,7 +185,7 @@ def main() -> None:
     args = parser.parse_args()
     print(f"{platform.python_implementation()} {platform.python_version()}, {platform.machine()}")
     asyncio.run(realtime(args.seconds))
-    asyncio.run(lockstep(120.0))
+    lockstep(120.0)
 
 
 if __name__ == "__main__":

@@ -5,10 +5,11 @@ vehicle link, output stage and control loop.
 
 Start order: sensor drivers start at once; the vehicle stage starts in order — link (ready at
 the first autopilot heartbeat), output stage (neutral flows from then on), then mode and arming;
-the control loop starts only once all of them and every driver signalled readiness. Shutdown order on
-SIGINT/SIGTERM, a crash, or the mission finishing: **output to neutral and disarm first**, then the
-control loop, then drivers, then the vehicle link, then logs — each stage bounded by its timeout
-from ``[app.shutdown]``, so a stuck component can delay the exit but never the neutral command.
+the control loop starts only once all of them and every driver signalled readiness. Shutdown
+order on SIGINT/SIGTERM, a crash, or the mission finishing: **output to neutral and disarm
+first**, then the control loop, then drivers, then the vehicle link, then logs — each stage
+bounded by its timeout from ``[app.shutdown]``, so a stuck component can delay the exit but
+never the neutral command.
 
 Constructors here and in every component do no I/O; everything happens in :meth:`App.run`.
 """

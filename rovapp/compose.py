@@ -23,6 +23,8 @@ from rovapp.config import LoadedConfig
 from rovapp.control import ControlLoop, NavigationConfig
 from rovapp.logs import get_logger
 from rovapp.ops.watchdog import NULL_HEARTBEAT, Heartbeat
+from rovapp.safety.gate import SafetyGate
+from rovapp.safety.supervisor import SafetySupervisor
 
 __all__ = ["AutopilotSetup", "build_parts"]
 
@@ -71,7 +73,10 @@ def build_parts(
         clock: the shared clock.
         services: shared objects (see the module docstring); handed to every plugin.
     """
-    from rovapp.vehicle.service import make_output_stage, open_link
+    from rovapp.vehicle.service import (  # noqa: PLC0415 - pymavlink only when a vehicle is built
+        make_output_stage,
+        open_link,
+    )
 
     shared: dict[str, object] = dict(services or {})
     root = config.root
@@ -96,6 +101,24 @@ def build_parts(
         log=get_logger("control"),
         heartbeat=heartbeat,
     )
+    control_services: list[Service] = [control]
+    if root.safety.enabled:
+        # The gate wraps the output stage's writer: failsafes reach the autopilot on its next frame.
+        gate = SafetyGate(output.writer, root.safety.surface_heave)
+        output.writer = gate
+        control_services.append(
+            SafetySupervisor(
+                root.safety,
+                bus,
+                clock,
+                gate=gate,
+                output=output,
+                link=link,
+                mission=control.mission,
+                flight_mode=root.app.flight_mode,
+                log=get_logger("safety"),
+            )
+        )
     vehicle: list[Service] = [
         link,
         AutopilotSetup(
@@ -107,5 +130,5 @@ def build_parts(
         behaviours=list(control.behaviours),
         vehicle=vehicle,
         output=output,
-        control=[control],
+        control=control_services,
     )

@@ -25,6 +25,7 @@ from rovapp.mission import MissionConfig
 from rovapp.models import StrictModel
 from rovapp.ops.config import OpsConfig
 from rovapp.plugins import PluginInfo, PluginKind, PluginRegistry
+from rovapp.safety.config import SafetyConfig
 from rovapp.sim.config import SimConfig
 from rovapp.sim.endpoints_config import EndpointsConfig
 from rovapp.vehicle.config import VehicleConfig
@@ -102,6 +103,7 @@ class RovConfig(StrictModel):
     sim: SimSection = Field(default_factory=SimSection)  # used by `rovapp sim` and `rovapp demo`
     arbiter: ArbiterConfig = Field(default_factory=ArbiterConfig)
     mission: MissionConfig = Field(default_factory=MissionConfig)
+    safety: SafetyConfig = Field(default_factory=SafetyConfig)  # [safety] (rovapp.safety)
     sensors: dict[str, PluginSection] = Field(default_factory=dict)
     behaviours: dict[str, PluginSection] = Field(default_factory=dict)
 

@@ -23,10 +23,12 @@ __all__ = [
     "ContourClass",
     "DepthReading",
     "Dof",
+    "FailsafeEvent",
     "FusedCommand",
     "HeadingReading",
     "MavlinkTelemetry",
     "RangeReading",
+    "SafetyStatus",
     "SensorHealth",
     "SensorState",
     "SonarScan",
@@ -191,6 +193,35 @@ class MavlinkTelemetry:
     fields: dict[str, float]
 
 
+@dataclass(frozen=True, slots=True)
+class FailsafeEvent:
+    """One failsafe transition (``rovapp.safety``): a fault became active or cleared.
+
+    ``fault`` is the fault kind (``sensor_stale``, ``leak``, ``autopilot_reset``, ...), ``source``
+    what it concerns (a sensor name, ``autopilot``), ``reaction`` the policy's reaction to it.
+    """
+
+    stamp: float
+    fault: str
+    source: str
+    reaction: str
+    active: bool
+    detail: str = ""
+    count: int = 0  # how often this fault/source became active so far
+
+
+@dataclass(frozen=True, slots=True)
+class SafetyStatus:
+    """The safety supervisor's state, published on every change and once a second."""
+
+    stamp: float
+    output: str  # what the output gate does: pass | neutral | surface | disarmed
+    mission_held: bool
+    mission_aborted: bool
+    active: tuple[str, ...]  # "fault:source" of every active fault
+    counts: dict[str, int] = field(default_factory=dict)  # transitions to active per fault kind
+
+
 class Topics:
     """The built-in topics. Plugins may declare their own ``Topic`` objects the same way."""
 
@@ -206,3 +237,5 @@ class Topics:
     FUSED = Topic("arbiter.fused", FusedCommand)
     ARBITER_DEBUG = Topic("arbiter.debug", ArbiterDebug)
     TELEMETRY = Topic("vehicle.telemetry", MavlinkTelemetry)
+    FAILSAFE = Topic("safety.events", FailsafeEvent)
+    SAFETY = Topic("safety.status", SafetyStatus)

@@ -154,7 +154,13 @@ class MissionConfig(StrictModel):
     distance_tolerance_m: float = Field(0.08, gt=0, le=1, description="approach done within")
     depth_tolerance_m: float = Field(0.08, gt=0, le=1, description="depth change done within")
     settle_s: float = Field(2.0, ge=0, le=60, description="a tolerance must hold this long")
-    corner_confidence: float = Field(0.55, gt=0.5, le=1, description="smoothed corner confidence")
+    corner_confidence: float = Field(
+        0.5,
+        ge=0.5,
+        le=1,
+        description="turn when the n_s-averaged corner output reaches this (the paper's decision "
+        "rule: the class with the larger averaged output, i.e. 0.5)",
+    )
     min_wall_time_s: float = Field(4.0, ge=0, le=600, description="no corner before this")
     front_stop_m: float = Field(
         0.38, ge=0, le=5, description="wall this close ahead of the sonar forces a turn (0: off)"
@@ -227,6 +233,7 @@ class Mission:
         self._front_hits = 0
         self._heading_offset = 0.0
         self._turning = False
+        self._held_since: float | None = None  # set while a failsafe holds the mission
 
     # -- MissionReferences ------------------------------------------------------------------
     @property
@@ -401,6 +408,40 @@ class Mission:
             return False
         return True
 
+    # -- failsafe hooks (rovapp.safety) -----------------------------------------------------
+    @property
+    def held(self) -> bool:
+        """True while a failsafe holds the mission (its phase clocks are stopped)."""
+        return self._held_since is not None
+
+    @property
+    def aborted(self) -> bool:
+        """True once the mission was aborted (it then surfaces and finishes)."""
+        return self._aborted
+
+    def hold(self, now: float) -> None:
+        """Stop advancing (a short sensor gap): phases and timeouts wait for :meth:`resume`."""
+        if self._held_since is None and not self._finished:
+            self._held_since = now
+
+    def resume(self, now: float) -> None:
+        """Continue where :meth:`hold` stopped; the held time does not count against timeouts."""
+        if self._held_since is None:
+            return
+        held = now - self._held_since
+        self._held_since = None
+        if self._phase_start is not None:
+            self._phase_start += held
+        if self._mission_start is not None:
+            self._mission_start += held
+        self._settled_since = None  # settling must be seen again after the gap
+
+    def abort(self, now: float, reason: str) -> None:
+        """Abort from outside (a failsafe): surface, then finish (neutral and disarm)."""
+        self._held_since = None
+        if not self._finished and not self._aborted:
+            self._finish(now, reason, aborted=True)
+
     # -- transitions --------------------------------------------------------------------------
     def _enter(self, phase: Phase, now: float) -> None:
         self._phase = phase
@@ -450,7 +491,7 @@ class Mission:
             self._mission_start = now
             self._phase_start = now
         assert self._phase_start is not None
-        if not self._finished:
+        if not self._finished and self._held_since is None:
             elapsed = now - self._phase_start
             # Once aborted the mission is surfacing; only the surface timeout still applies.
             if not self._aborted and now - self._mission_start > self.config.timeouts.mission_s:

@@ -9,10 +9,11 @@ Definitions (so that the figures mean the same in every report):
   last change of d_ref.
 * **heading RMSE**: truth heading minus the followed wall's parallel heading (clockwise circuit:
   90°·k for wall k; anticlockwise: 90°·k − 180°), over the same samples as the wall distance.
-* **corners**: every start of a TURN is a corner decision. It is *detected* when the contour
-  classification triggered it and the truth label at that moment was corner, *false* when the
-  classification triggered it with the truth label wall, and *missed* when the front-distance
-  safety net had to force it. Recall = detected / (detected + missed).
+* **corners**: every start of a TURN is a corner decision. It is *false* when the truth label
+  at that moment was wall (whoever triggered it: the classification, or the front-distance
+  safety net reacting to a spurious return); at a true corner it is *detected* when the contour
+  classification triggered it and *missed* when the safety net had to force it.
+  Recall = detected / (detected + missed).
 * **on-board accuracy**: every smoothed classification the contour behaviour published while
   the vehicle was following or reacquiring a wall, against the truth label of that moment.
 """
@@ -79,12 +80,13 @@ def _corners(samples: Sequence[TraceSample]) -> dict[str, int]:
     prev: TraceSample | None = None
     for s in samples:
         if prev is not None and s.phase == _TURN and prev.phase != _TURN:
-            if s.corners_forced > prev.corners_forced:
+            at_corner = s.truth_label == 1 or prev.truth_label == 1
+            if not at_corner:
+                false += 1  # a turn with no corner there, by the classifier or the safety net
+            elif s.corners_forced > prev.corners_forced:
                 missed += 1
-            elif s.truth_label == 1 or prev.truth_label == 1:
-                detected += 1
             else:
-                false += 1
+                detected += 1
         prev = s
     return {"detected": detected, "missed": missed, "false": false}
 

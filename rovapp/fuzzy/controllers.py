@@ -35,6 +35,7 @@ from typing import Annotated, Literal, Protocol, runtime_checkable
 import numpy as np
 from pydantic import Field, field_validator
 
+from rovapp.fuzzy._scalar import ScalarIT2PD
 from rovapp.fuzzy.reducers import km, nie_tan, wu_mendel
 from rovapp.fuzzy.sets import IT2Triangular
 from rovapp.models import StrictModel
@@ -221,6 +222,13 @@ class IT2FuzzyPD(_FuzzyPD):
         super().__init__(cfg)
         self._sets = _partition(cfg.fou)
         self._reducer = {"wu_mendel": _wu_mendel_crisp, "km": km, "nie_tan": nie_tan}[cfg.reducer]
+        # The paper's reducer runs three times per control cycle: a float implementation of the
+        # same arithmetic (bit-identical, ~10x faster than numpy on nine numbers) serves it.
+        self._scalar = (
+            ScalarIT2PD(self._sets, self._consequents, self._infer_vectorised)
+            if cfg.reducer == "wu_mendel"
+            else None
+        )
 
     def firing(self, e_scaled: float, de_scaled: float) -> tuple[np.ndarray, np.ndarray]:
         """Lower and upper firing of the nine rules, each of shape (1, 9), row-major (E, ΔE)."""
@@ -229,6 +237,11 @@ class IT2FuzzyPD(_FuzzyPD):
         return np.outer(lo_e, lo_d).reshape(1, 9), np.outer(up_e, up_d).reshape(1, 9)
 
     def _infer(self, e_scaled: float, de_scaled: float) -> float:
+        if self._scalar is not None:
+            return self._scalar.infer(e_scaled, de_scaled)
+        return self._infer_vectorised(e_scaled, de_scaled)
+
+    def _infer_vectorised(self, e_scaled: float, de_scaled: float) -> float:
         f_lower, f_upper = self.firing(e_scaled, de_scaled)
         y_l, y_r = self._reducer(self._consequents, f_lower, f_upper)
         return float(0.5 * (y_l[0] + y_r[0]))

@@ -19,8 +19,10 @@ from __future__ import annotations
 
 import asyncio
 import dataclasses
+import io
 import json
 import math
+import os
 import types
 import typing
 from collections.abc import Iterable, Iterator, Sequence
@@ -29,10 +31,11 @@ from enum import Enum
 from pathlib import Path
 from typing import Any, Protocol
 
-from mcap.reader import make_reader
+from mcap.reader import NonSeekingReader
 
 from rovapp.bus import Bus, Topic
 from rovapp.clock import VirtualClock
+from rovapp.errors import UsageError
 from rovapp.messages import ArbiterDebug, Topics
 from rovapp.ops.encoding import builtin_topics
 
@@ -41,6 +44,7 @@ __all__ = [
     "ControlService",
     "Divergence",
     "RecordedMessage",
+    "RecordingError",
     "compare_decisions",
     "feed",
     "from_jsonable",
@@ -103,6 +107,14 @@ def from_jsonable(cls: type[Any], data: dict[str, Any]) -> Any:
     return cls(**kwargs)
 
 
+#: Largest recording segment read (the recorder rotates at ``segment_mb``, 64 MiB by default).
+_MAX_SEGMENT = 1 << 30
+
+
+class RecordingError(UsageError):
+    """A recording is truncated, corrupt or not an rovapp MCAP file (found by fuzzing)."""
+
+
 def read_recording(
     paths: Sequence[Path], extra_topics: Iterable[Topic[Any]] = ()
 ) -> Iterator[RecordedMessage]:
@@ -113,21 +125,44 @@ def read_recording(
     known = {t.name: t for t in [*builtin_topics(), *extra_topics]}
     out: list[tuple[int, int, RecordedMessage]] = []
     for path in paths:
-        with path.open("rb") as fh:
-            for _, channel, message in make_reader(fh).iter_messages():
-                topic = known.get(channel.topic)
-                if topic is None:
-                    continue
-                decoded = from_jsonable(topic.type, json.loads(message.data))
-                t = message.publish_time / 1e9
-                stamp = getattr(decoded, "stamp", None)
-                if isinstance(stamp, float) and abs(stamp - t) < 1e-6:
-                    t = stamp
-                item = RecordedMessage(t, topic, decoded)
-                out.append((message.publish_time, len(out), item))
+        try:
+            _read_segment(path, known, out)
+        except RecordingError:
+            raise
+        except OSError as exc:
+            raise RecordingError(f"{path}: cannot read: {exc.strerror or exc}") from None
+        except Exception as exc:
+            raise RecordingError(f"{path}: not a valid rovapp recording: {exc!r:.200}") from None
     out.sort(key=lambda x: (x[0], x[1]))
     for _, _, item in out:
         yield item
+
+
+def _read_segment(
+    path: Path, known: dict[str, Topic[Any]], out: list[tuple[int, int, RecordedMessage]]
+) -> None:
+    with path.open("rb") as fh:
+        size = os.fstat(fh.fileno()).st_size
+        if size > _MAX_SEGMENT:
+            raise RecordingError(f"{path}: {size} bytes, more than a segment can be")
+        data = fh.read()
+    # In memory, every read is bounded by the file: a corrupt length inside a record (a chunk's
+    # data_length) made the file reader allocate gigabytes (fuzzing found MemoryError there).
+    reader = NonSeekingReader(io.BytesIO(data), record_size_limit=max(len(data), 1))
+    for _, channel, message in reader.iter_messages():
+        topic = known.get(channel.topic)
+        if topic is None:
+            continue
+        fields = json.loads(message.data)
+        if not isinstance(fields, dict):
+            raise RecordingError(f"{path}: a {topic.name} message is not a JSON object")
+        decoded = from_jsonable(topic.type, fields)
+        t = message.publish_time / 1e9
+        stamp = getattr(decoded, "stamp", None)
+        if isinstance(stamp, float) and abs(stamp - t) < 1e-6:
+            t = stamp
+        item = RecordedMessage(t, topic, decoded)
+        out.append((message.publish_time, len(out), item))
 
 
 async def feed(

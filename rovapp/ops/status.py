@@ -112,6 +112,9 @@ def status_snapshot(
         },
         "contour": to_jsonable(contour),
         "mission": to_jsonable(mission),
+        # rovapp.safety: the supervisor's state and its last failsafe transition
+        "safety": to_jsonable(bus.last(Topics.SAFETY)),
+        "last_failsafe": to_jsonable(bus.last(Topics.FAILSAFE)),
         "sensors": sensors,
         "topics": {
             s.name: {"count": s.count, "rate_hz": s.rate_hz, "age_s": s.age_s}
@@ -148,6 +151,22 @@ def format_status(data: Mapping[str, Any]) -> str:
         lines.append(f"  {name:<12} activation {_fmt(value)}")
     mission = data.get("mission")
     lines.append("mission: " + ("-" if mission is None else json.dumps(mission, sort_keys=True)))
+    safety = data.get("safety")
+    if safety:
+        counts = ", ".join(f"{k} {v}" for k, v in sorted((safety.get("counts") or {}).items()))
+        lines.append(
+            f"safety: output {safety.get('output')}"
+            + ("  mission HELD" if safety.get("mission_held") else "")
+            + ("  mission ABORTED" if safety.get("mission_aborted") else "")
+            + f"  active: {', '.join(safety.get('active') or []) or 'none'}"
+            + (f"  failsafes: {counts}" if counts else "")
+        )
+    last = data.get("last_failsafe")
+    if last:
+        lines.append(
+            f"  last failsafe: {last.get('fault')}:{last.get('source')} -> {last.get('reaction')}"
+            f" ({'active' if last.get('active') else 'cleared'}) {last.get('detail', '')}"
+        )
     lines.append("sensors:")
     sensors = data.get("sensors") or {}
     if not sensors:

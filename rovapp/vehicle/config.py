@@ -105,7 +105,7 @@ class VehicleConfig(StrictModel):
         "pymavlink", description="mavsdk: telemetry and MANUAL_CONTROL only, no modes"
     )
     connection: str = Field(
-        "udpout:127.0.0.1:14550",
+        "udpin:127.0.0.1:14550",
         pattern=r"^(udpin|udpout|tcp|serial|memory):.+$",
         description="udpin:HOST:PORT, udpout:HOST:PORT, tcp:HOST:PORT or serial:DEVICE:BAUD",
     )
@@ -151,6 +151,15 @@ class VehicleConfig(StrictModel):
         ),
         description="message names fanned out on Topics.TELEMETRY",
     )
+    signing_key_file: str = Field(
+        "",
+        description="MAVLink 2 signing key file (owner-only: mode 0600 or stricter); empty: off."
+        " 32 raw bytes, 64 hex digits, or a passphrase (SHA-256, as MAVProxy's 'signing setup')",
+    )
+    signing_link_id: int = Field(0, ge=0, le=255, description="our signing link id")
+    signing_accept_unsigned: bool = Field(
+        False, description="also accept unsigned frames from the autopilot (migration only)"
+    )
     output: OutputConfig = OutputConfig()
     direct_thrusters: bool = Field(
         False, description="drive each thruster with DO_MOTOR_TEST instead of RC override"
@@ -163,6 +172,9 @@ class VehicleConfig(StrictModel):
             if not name.isupper() or not 0.0 < hz <= 200.0:
                 msg = f"streams.{name} = {hz}: need an upper-case message name and 0 < Hz <= 200"
                 raise ValueError(msg)
+        if self.signing_key_file and self.backend != "pymavlink":
+            msg = "signing_key_file needs backend = 'pymavlink'"
+            raise ValueError(msg)
         if self.direct_thrusters and self.backend != "pymavlink":
             msg = "direct_thrusters needs backend = 'pymavlink'"
             raise ValueError(msg)

@@ -25,6 +25,7 @@ import structlog
 from rovapp.bus import Bus
 from rovapp.clock import Clock
 from rovapp.messages import Attitude, MavlinkTelemetry, Topics, VehicleStatus
+from rovapp.safety.signing import enable_signing
 from rovapp.vehicle.commands import LinkCommands
 from rovapp.vehicle.config import VehicleConfig
 from rovapp.vehicle.errors import CommandTimeoutError
@@ -148,6 +149,9 @@ class VehicleLink(LinkCommands):
                 await asyncio.wait(pending, timeout=self.config.command_timeout_s)
 
     async def __aenter__(self) -> VehicleLink:
+        if self.config.signing_key_file:
+            # Before any byte moves: a bad key file refuses to start (SigningKeyError).
+            enable_signing(self.session, self.config)
         if self._transport is None:
             self._owned = await open_transport(self.config.connection)
             self._transport = self._owned

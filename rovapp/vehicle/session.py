@@ -155,6 +155,32 @@ class MavlinkSession:
         self.received = 0
         self.foreign = 0  # frames from other systems/components (a GCS, BlueOS services)
 
+    # -- signing --------------------------------------------------------------------------------
+    def enable_signing(
+        self, key: bytes, *, link_id: int, timestamp: int, accept_unsigned: bool = False
+    ) -> None:
+        """Sign every frame we send and reject unsigned or badly signed frames we receive.
+
+        pymavlink hands a rejected frame back as ``BAD_DATA``: it is counted in
+        :attr:`bad_frames` and never reaches the link state.
+
+        Args:
+            key: the 32-byte secret shared with the autopilot.
+            link_id: our link id in the signature.
+            timestamp: the starting signing timestamp (10 µs units since 2015-01-01 UTC).
+            accept_unsigned: also accept unsigned frames (while the autopilot is migrated).
+        """
+        if len(key) != 32:
+            raise ValueError(f"MAVLink signing key must be 32 bytes, got {len(key)}")
+        for mav in (self._tx, self._rx):
+            mav.signing.secret_key = key
+            mav.signing.link_id = link_id
+            mav.signing.timestamp = timestamp
+            mav.signing.sign_outgoing = mav is self._tx
+            mav.signing.allow_unsigned_callback = (
+                (lambda _mav, _msgid: True) if accept_unsigned else None
+            )
+
     # -- receiving ------------------------------------------------------------------------------
     def receive(self, data: bytes, now: float) -> list[Any]:
         """Decode ``data`` and update the autopilot state.

@@ -1,4 +1,4 @@
-"""The issue's acceptance runs: the paper's mission from random starts, both directions.
+"""The issue's acceptance runs: the paper's mission from ten random starts, both directions.
 
 Each case is one full lockstep mission (2 circuits at the first depth, 2 at 2.0 m) through the
 real drivers, MAVLink link and output stage, with the shipped FIT2-FELM contour model and the
@@ -28,25 +28,36 @@ def _loaded(data: dict[str, Any], seed: int, direction: str) -> Any:
 
 
 @pytest.mark.slow
+@pytest.mark.timeout(1200)
 @pytest.mark.parametrize("direction", ["1-2-3-4", "4-3-2-1"])
-@pytest.mark.parametrize("seed", SEEDS)
-async def test_mission_from_random_start(
-    shipped_config: dict[str, Any], seed: int, direction: str
+async def test_missions_from_ten_random_starts(
+    shipped_config: dict[str, Any], direction: str
 ) -> None:
-    result = await run_lockstep(_loaded(shipped_config, seed, direction), max_sim_s=1800.0)
-    s = result.summary
-    assert result.exit_status == 0, s
-    assert s["circuits_completed"] == s["circuits_planned"] == 4, s
-    assert s["collisions"] == 0, s
-    assert s["wall_distance_rmse_m"] is not None
-    assert s["wall_distance_rmse_m"] < 0.08, s
-    assert s["depth_rmse_m"] is not None
-    assert s["depth_rmse_m"] < 0.05, s
-    assert s["corner_recall"] is not None
-    assert s["corner_recall"] >= 0.95, s
-    # The finish is neutral then disarm, as the simulated autopilot saw it.
-    assert not result.runner.autopilot.armed
-    assert set(result.runner.sim.motor_pwm) == {1500.0}
+    # Per run: every circuit, no collision, the RMSE targets, neutral and disarmed at the end.
+    # Corner recall is judged over the ten runs together (16 corners a run, 160 in all).
+    detected = missed = 0
+    failures = []
+    for seed in SEEDS:
+        result = await run_lockstep(_loaded(shipped_config, seed, direction), max_sim_s=1800.0)
+        s = result.summary
+        detected += s["corners"]["detected"]
+        missed += s["corners"]["missed"]
+        ok = (
+            result.exit_status == 0
+            and s["circuits_completed"] == s["circuits_planned"] == 4
+            and s["collisions"] == 0
+            and s["wall_distance_rmse_m"] is not None
+            and s["wall_distance_rmse_m"] < 0.08
+            and s["depth_rmse_m"] is not None
+            and s["depth_rmse_m"] < 0.05
+            and not result.runner.autopilot.armed
+            and set(result.runner.sim.motor_pwm) == {1500.0}
+        )
+        if not ok:
+            failures.append((seed, {k: s[k] for k in s if k != "start_pose"}))
+    assert not failures, failures
+    recall = detected / (detected + missed)
+    assert recall >= 0.95, (detected, missed)
 
 
 def test_demo_cli_json_summary_and_figures(

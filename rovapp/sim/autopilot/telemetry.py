@@ -123,7 +123,10 @@ def build(msg_id: int, c: TelemetryContext) -> Any:
         # no third barometer: ArduSub streams it anyway with press_abs 0, temperature 4001
         return M.MAVLink_scaled_pressure3_message(c.time_boot_ms, 0.0, 0.0, 4001)
     if msg_id == M.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW:
-        return M.MAVLink_servo_output_raw_message(c.time_boot_ms * 1000, 0, *c.servos)
+        # time_usec is uint32: it wraps after 71.6 min, as ArduSub's micros() does (the soak
+        # crashed the emulator at t = 4295 s before this mask).
+        usec = (c.time_boot_ms * 1000) & 0xFFFFFFFF
+        return M.MAVLink_servo_output_raw_message(usec, 0, *c.servos)
     if msg_id == M.MAVLINK_MSG_ID_RC_CHANNELS:
         chans = list(c.channels) + [0] * (18 - len(c.channels))
         return M.MAVLink_rc_channels_message(c.time_boot_ms, len(c.channels), *chans, 255)

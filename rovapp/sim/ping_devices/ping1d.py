@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from typing import Any, Protocol
 
@@ -73,7 +74,7 @@ class Ping1DDevice(PingDeviceCore):
     @property
     def transmit_duration(self) -> int:
         """Pulse length in µs; the firmware lengthens it with the range."""
-        return int(np.clip(self.scan_length / 40, 40, 500))
+        return _clamp(self.scan_length / 40, 40, 500)
 
     def _is_reply_id(self, msg_id: int) -> bool:
         return 1200 <= msg_id <= 1300 or super()._is_reply_id(msg_id)
@@ -91,10 +92,10 @@ class Ping1DDevice(PingDeviceCore):
         if self.mode_auto:
             # auto mode keeps the target in the middle part of the window, as the firmware does
             self.scan_start = 0
-            self.scan_length = int(np.clip(np.ceil(mm * 1.5 / 1000.0) * 1000, 2000, MAX_RANGE_MM))
+            self.scan_length = _clamp(math.ceil(mm * 1.5 / 1000.0) * 1000, 2000, MAX_RANGE_MM)
         inside = self.scan_start <= mm <= self.scan_start + self.scan_length
         if reading.valid and inside and MIN_RANGE_MM <= mm <= MAX_RANGE_MM:
-            self._distance_mm, self._confidence = mm, int(np.clip(reading.confidence, 0, 100))
+            self._distance_mm, self._confidence = mm, _clamp(reading.confidence, 0, 100)
         else:
             self._confidence = 0
         return True
@@ -193,3 +194,8 @@ class Ping1DDevice(PingDeviceCore):
         if self._streaming and self._measure(now):
             for msg_id in sorted(self._streaming):
                 self._reply(msg_id, now)
+
+
+def _clamp(value: Any, lo: int, hi: int) -> int:
+    # int(np.clip(value, lo, hi)) on a scalar, without numpy's per-call overhead.
+    return int(min(max(value, lo), hi))

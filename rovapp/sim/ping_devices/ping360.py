@@ -116,11 +116,11 @@ class Ping360Device(PingDeviceCore):
             self._nack(msg_id, "not supported", now)
 
     def _settings(self, fields: Mapping[str, Any]) -> None:
-        self.gain_setting = int(np.clip(fields["gain_setting"], 0, 2))
-        self.transmit_duration = int(np.clip(fields["transmit_duration"], 1, 1000))
-        self.sample_period = int(np.clip(fields["sample_period"], 80, 40_000))
-        self.transmit_frequency = int(np.clip(fields["transmit_frequency"], 500, 1000))
-        self.number_of_samples = int(np.clip(fields["number_of_samples"], 200, 1200))
+        self.gain_setting = _clamp(fields["gain_setting"], 0, 2)
+        self.transmit_duration = _clamp(fields["transmit_duration"], 1, 1000)
+        self.sample_period = _clamp(fields["sample_period"], 80, 40_000)
+        self.transmit_frequency = _clamp(fields["transmit_frequency"], 500, 1000)
+        self.number_of_samples = _clamp(fields["number_of_samples"], 200, 1200)
 
     def _ping(self, angle: int, now: float) -> tuple[bytes, float]:
         """Move to ``angle``, ping; return the profile and the time the reply is ready."""
@@ -146,8 +146,8 @@ class Ping360Device(PingDeviceCore):
         self._settings(fields)
         start = int(fields["start_angle"]) % GRADIANS
         stop = int(fields["stop_angle"]) % GRADIANS
-        steps = int(np.clip(fields["num_steps"], 1, 10))
-        delay = int(np.clip(fields["delay"], 0, 100)) / 1000.0
+        steps = _clamp(fields["num_steps"], 1, 10)
+        delay = _clamp(fields["delay"], 0, 100) / 1000.0
         self._auto = (start, stop, steps, delay)
         self._auto_angle = start
         self._auto_next = now
@@ -182,3 +182,9 @@ class Ping360Device(PingDeviceCore):
             return
         data, done = self._ping(new_angle, now)
         self._send(d.PING360_DEVICE_DATA, {**self._state(), "data": data}, done)
+
+
+def _clamp(value: Any, lo: int, hi: int) -> int:
+    # int(np.clip(value, lo, hi)) on a scalar, without numpy's per-call overhead (every ping
+    # decodes five of these; np.clip on a scalar costs ~5 µs).
+    return int(min(max(value, lo), hi))

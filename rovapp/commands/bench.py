@@ -1,0 +1,85 @@
+"""``rovapp bench``: the whole product's benchmark suite, with the machine's description."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+from rovapp.commands._common import add_config_argument, config_path
+from rovapp.errors import UsageError
+
+__all__ = ["register", "run"]
+
+_SECTIONS = ("classifier", "reducers", "controllers", "simulator", "latency", "processes")
+
+
+def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    """Add the ``bench`` command."""
+    parser = sub.add_parser(
+        "bench",
+        help="measure classifier, controllers, latency, CPU, memory, start-up and simulator speed",
+        description="Run every benchmark in one process and print the figures with the "
+        "machine's description and the issue-9 targets: classifier CV and prediction for the "
+        "five models, type-reducer ratios, controller/arbiter/control-cycle cost, end-to-end "
+        "control latency and CPU share at nominal rates against `rovapp sim`, peak RSS and "
+        "start-up time of `rovapp run`, and the lockstep real-time factors. Takes a few "
+        "minutes; --quick is a smoke run whose figures are not meaningful. Exit 0 when it ran "
+        "(missed targets are reported, not failed), 1 when a section could not run.",
+    )
+    add_config_argument(parser)
+    out = parser.add_mutually_exclusive_group()
+    out.add_argument("--json", action="store_true", help="print the results as JSON")
+    out.add_argument(
+        "--markdown",
+        action="store_true",
+        help="print the results as Markdown (the format of bench/RESULTS.md)",
+    )
+    parser.add_argument(
+        "--quick", action="store_true", help="tiny budgets (seconds, not minutes): a smoke run"
+    )
+    parser.add_argument(
+        "--only",
+        action="append",
+        choices=_SECTIONS,
+        metavar="SECTION",
+        help=f"run only this section (repeatable): {', '.join(_SECTIONS)}",
+    )
+    parser.set_defaults(handler=run)
+
+
+def _command_line(args: argparse.Namespace) -> str:
+    parts = ["rovapp bench"]
+    if args.quick:
+        parts.append("--quick")
+    for name in args.only or ():
+        parts.append(f"--only {name}")
+    parts.append("--markdown")
+    return " ".join(parts)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Handler of ``rovapp bench``: run the suite, print it, 1 if a section errored."""
+    from rovapp.bench.common import finite_json
+    from rovapp.bench.report import render_markdown, render_text
+    from rovapp.bench.suite import run_suite
+    from rovapp.logs import configure_logging
+
+    path = config_path(args)
+    if not path.exists():
+        raise UsageError(f"config file {path} not found (run from the repository or pass --config)")
+    # The in-process sections run the app: keep its log lines out of the figures.
+    configure_logging("error", "json")
+
+    def progress(name: str) -> None:
+        print(f"rovapp bench: {name} ...", file=sys.stderr, flush=True)
+
+    result = run_suite(path, quick=args.quick, only=args.only, progress=progress)
+    if args.json:
+        print(json.dumps(finite_json(result), indent=2, allow_nan=False, default=str))
+    elif args.markdown:
+        sys.stdout.write(render_markdown(result, _command_line(args)))
+    else:
+        sys.stdout.write(render_text(result))
+    failed = any("error" in s for s in result["sections"].values())
+    return 1 if failed else 0

@@ -1,0 +1,166 @@
+"""``[safety]``: the one failsafe policy — every fault, its reaction, its maximum reaction time.
+
+Reactions, mildest first (:class:`Reaction`):
+
+* ``pause_hold`` — neutral sticks (in ALT_HOLD ArduSub then holds depth and heading) and the
+  mission's clocks stop; when the fault clears the mission resumes where it was.
+* ``neutral`` — neutral sticks while the fault lasts; the mission keeps running.
+* ``abort`` — the mission aborts: it surfaces with its own behaviours, then neutral and disarm.
+* ``surface`` — the mission aborts and the output sends a fixed climb (no sensor needed),
+  latched until the run ends.
+* ``disarm`` — the output stage latches neutral and disarms; the mission aborts.
+
+``max_reaction_s`` is the longest time from *detection* to the autopilot receiving the reaction;
+the fault tests (``tests/faults``) assert it on the simulated autopilot.
+"""
+
+from __future__ import annotations
+
+from enum import StrEnum
+
+from pydantic import Field
+
+from rovapp.models import StrictModel
+
+__all__ = [
+    "SENSOR_NAMES",
+    "FaultRule",
+    "Reaction",
+    "ReactionsConfig",
+    "SafetyConfig",
+    "SensorWatchConfig",
+    "SensorsWatchConfig",
+]
+
+
+class Reaction(StrEnum):
+    """What the supervisor does about a fault (see the module docstring)."""
+
+    NONE = "none"
+    PAUSE_HOLD = "pause_hold"
+    NEUTRAL = "neutral"
+    ABORT = "abort"
+    SURFACE = "surface"
+    DISARM = "disarm"
+
+
+class FaultRule(StrictModel):
+    """The reaction to one fault and how quickly it must reach the autopilot."""
+
+    reaction: Reaction
+    max_reaction_s: float = Field(0.5, gt=0, le=60, description="detection to autopilot, s")
+
+
+class ReactionsConfig(StrictModel):
+    """``[safety.reactions]``: one rule per fault kind."""
+
+    sensor_fault: FaultRule = FaultRule(reaction=Reaction.PAUSE_HOLD, max_reaction_s=0.5)
+    sensor_lost: FaultRule = FaultRule(reaction=Reaction.SURFACE, max_reaction_s=0.5)
+    link_lost: FaultRule = FaultRule(reaction=Reaction.DISARM, max_reaction_s=0.5)
+    autopilot_reset: FaultRule = FaultRule(reaction=Reaction.DISARM, max_reaction_s=0.5)
+    leak: FaultRule = FaultRule(reaction=Reaction.SURFACE, max_reaction_s=0.5)
+    depth_limit: FaultRule = FaultRule(reaction=Reaction.SURFACE, max_reaction_s=0.5)
+    wall_too_close: FaultRule = FaultRule(reaction=Reaction.PAUSE_HOLD, max_reaction_s=0.5)
+    # A hold that does not end by itself (held at neutral the vehicle may never move away from
+    # what caused it; the soak found one at a wall) aborts after hold_max_s.
+    hold_timeout: FaultRule = FaultRule(reaction=Reaction.ABORT, max_reaction_s=0.5)
+
+
+class SensorWatchConfig(StrictModel):
+    """How one sensor's bus topic is judged healthy."""
+
+    stale_s: float = Field(1.0, gt=0, le=60, description="no valid reading this long: a fault")
+    stuck_s: float = Field(
+        10.0, ge=0, le=600, description="bit-identical readings this long: stuck (0: off)"
+    )
+    min_value: float = Field(-1e9, description="readings below are out of range")
+    max_value: float = Field(1e9, description="readings above are out of range")
+    alive_reject: str = Field(
+        "",
+        description="a driver rejection whose reason contains this is a sign of life, not a"
+        " fault (an echosounder replying 'confidence 0 %': no wall in the beam); empty: none",
+    )
+
+
+#: The sensors the supervisor watches, by the bus topic they publish (see ``supervisor.py``).
+SENSOR_NAMES = ("ping1d", "sonar", "heading", "depth")
+
+
+class Ping1dWatchConfig(SensorWatchConfig):
+    """``[safety.sensors.ping1d]``.
+
+    Rejected replies (no wall in the beam) count as signs of life, but they are only seen in
+    the driver's 1 Hz health records: hence 2 s for the Ping devices.
+    """
+
+    stale_s: float = Field(2.0, gt=0, le=60)
+    min_value: float = 0.0
+    max_value: float = 50.0
+    alive_reject: str = "confidence"
+
+
+class SonarWatchConfig(SensorWatchConfig):
+    """``[safety.sensors.sonar]``: a still vehicle sees the same quantised ranges: no stuck."""
+
+    stale_s: float = Field(2.0, gt=0, le=60)
+    stuck_s: float = Field(0.0, ge=0, le=600)
+    min_value: float = 0.0
+    max_value: float = 50.0
+    alive_reject: str = "no wall return"
+
+
+class HeadingWatchConfig(SensorWatchConfig):
+    """``[safety.sensors.heading]``: degrees."""
+
+    min_value: float = 0.0
+    max_value: float = 360.0
+
+
+class DepthWatchConfig(SensorWatchConfig):
+    """``[safety.sensors.depth]``: metres."""
+
+    min_value: float = -1.0
+    max_value: float = 300.0
+
+
+class SensorsWatchConfig(StrictModel):
+    """``[safety.sensors.<name>]``: one table per watched sensor topic."""
+
+    ping1d: Ping1dWatchConfig = Ping1dWatchConfig()
+    sonar: SonarWatchConfig = SonarWatchConfig()
+    heading: HeadingWatchConfig = HeadingWatchConfig()
+    depth: DepthWatchConfig = DepthWatchConfig()
+
+
+class SafetyConfig(StrictModel):
+    """``[safety]``: the failsafe supervisor (``rovapp.safety``)."""
+
+    enabled: bool = Field(True, description="run the supervisor")
+    rate_hz: float = Field(20.0, ge=1, le=200, description="supervision rate")
+    sensor_lost_s: float = Field(
+        10.0, gt=0, le=600, description="a sensor fault lasting this long becomes sensor_lost"
+    )
+    hold_max_s: float = Field(
+        10.0, gt=0, le=600, description="a pause_hold/neutral fault lasting this long: hold_timeout"
+    )
+    max_depth_m: float = Field(3.0, gt=0, le=300, description="depth limit")
+    min_wall_distance_m: float = Field(
+        0.31,
+        ge=0,
+        le=10,
+        description="closest sonar range allowed (0: off); the sonar blanks below 0.3 m",
+    )
+    wall_hold_s: float = Field(
+        5.0,
+        ge=0,
+        le=60,
+        description="that close for this long (corners bring single scans to 0.30 m)",
+    )
+    surface_heave: float = Field(
+        0.5, gt=0, le=1, description="climb command of the surface reaction (of full stick)"
+    )
+    expect_mode: bool = Field(
+        True, description="a flight mode other than [app] flight_mode counts as an autopilot reset"
+    )
+    sensors: SensorsWatchConfig = SensorsWatchConfig()
+    reactions: ReactionsConfig = ReactionsConfig()

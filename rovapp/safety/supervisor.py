@@ -1,0 +1,425 @@
+"""The failsafe supervisor: detects faults on the bus and the link, applies the ``[safety]`` policy.
+
+It runs in the app's control stage (started once every driver is ready) at ``rate_hz``. Each
+cycle it judges the four sensor topics (:class:`~rovapp.safety.watch.SensorWatch`), the
+autopilot link and HEARTBEAT (link lost, reboot: disarmed or mode changed behind our back),
+SYS_STATUS (leak), depth (limit) and the sonar (wall too close), then sets the reaction:
+
+* the output gate (:class:`~rovapp.safety.gate.SafetyGate`: pass / neutral / surface) — reaches
+  the autopilot on the output stage's next frame;
+* the mission (``hold`` / ``resume`` / ``abort``);
+* for ``disarm``, the output stage's ``safe_stop()`` (latched neutral, then disarm).
+
+Every transition of a fault (active / cleared) is a structured log event, counted, and published
+as :class:`~rovapp.messages.FailsafeEvent` on ``Topics.FAILSAFE``; the supervisor's state goes
+out as :class:`~rovapp.messages.SafetyStatus` on ``Topics.SAFETY`` (``rovapp status``, MCAP).
+"""
+
+from __future__ import annotations
+
+import asyncio
+import math
+from collections import Counter, deque
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+from rovapp.bus import BoundedQueue, Bus
+from rovapp.clock import Clock
+from rovapp.logs import get_logger
+from rovapp.messages import FailsafeEvent, SafetyStatus, SensorHealth, Topics
+from rovapp.safety.config import FaultRule, Reaction, SafetyConfig
+from rovapp.safety.gate import GateMode, SafetyGate
+from rovapp.safety.watch import SensorWatch, leak_reported
+from rovapp.vehicle.session import AutopilotState
+
+__all__ = [
+    "ActiveFault",
+    "MissionControl",
+    "SafetySupervisor",
+    "SupervisedLink",
+    "SupervisedOutput",
+]
+
+_SEVERITY = {
+    Reaction.NONE: 0,
+    Reaction.PAUSE_HOLD: 1,
+    Reaction.NEUTRAL: 2,
+    Reaction.ABORT: 3,
+    Reaction.SURFACE: 4,
+    Reaction.DISARM: 5,
+}
+#: Faults whose reaction stays in force after the fault clears (the run cannot safely go on).
+_LATCHING = frozenset({Reaction.ABORT, Reaction.SURFACE, Reaction.DISARM})
+_STATUS_PERIOD_S = 1.0
+_EVENTS_KEPT = 1000
+#: Health records name drivers by their config table; the watches by what they measure.
+_HEALTH_NAMES = {"compass": "heading"}
+_WALL_HYSTERESIS_M = 0.05
+
+
+class SupervisedLink(Protocol):
+    """What the supervisor reads from the vehicle link."""
+
+    @property
+    def link_up(self) -> bool:
+        """True while the autopilot HEARTBEAT is fresh."""
+        ...
+
+    @property
+    def autopilot(self) -> AutopilotState | None:
+        """The last autopilot HEARTBEAT."""
+        ...
+
+
+class SupervisedOutput(Protocol):
+    """What the supervisor needs from the output stage."""
+
+    @property
+    def latched(self) -> bool:
+        """True once ``safe_stop`` ran (we disarmed on purpose)."""
+        ...
+
+    async def safe_stop(self) -> None:
+        """Latch neutral and disarm."""
+        ...
+
+
+class MissionControl(Protocol):
+    """The mission's failsafe hooks (:class:`rovapp.mission.Mission`)."""
+
+    @property
+    def finished(self) -> bool:
+        """True once the mission ended."""
+        ...
+
+    def hold(self, now: float) -> None:
+        """Stop advancing."""
+        ...
+
+    def resume(self, now: float) -> None:
+        """Continue after a hold."""
+        ...
+
+    def abort(self, now: float, reason: str) -> None:
+        """Abort: surface and finish."""
+        ...
+
+
+@dataclass
+class ActiveFault:
+    """A fault currently in force."""
+
+    fault: str
+    source: str
+    rule: FaultRule
+    since: float
+    detail: str
+
+
+class SafetySupervisor:
+    """Service: watches for faults and enforces the ``[safety]`` policy.
+
+    Args:
+        config: the policy.
+        bus: sensor topics in; events and status out.
+        clock: supervision rate and every age.
+        gate: the output stage's writer wrapper.
+        output: the output stage (``safe_stop`` for the disarm reaction).
+        link: the vehicle link (HEARTBEAT state).
+        mission: the mission, or ``None`` to leave mission control out.
+        flight_mode: the mode the app set (``[app] flight_mode``); ``None``: not checked.
+        log: a structlog logger.
+    """
+
+    name = "safety"
+
+    def __init__(
+        self,
+        config: SafetyConfig,
+        bus: Bus,
+        clock: Clock,
+        *,
+        gate: SafetyGate,
+        output: SupervisedOutput | None,
+        link: SupervisedLink,
+        mission: MissionControl | None,
+        flight_mode: str | None,
+        log: Any = None,
+    ) -> None:
+        self.config = config
+        self.bus = bus
+        self.clock = clock
+        self.gate = gate
+        self.output = output
+        self.link = link
+        self.mission = mission
+        self.flight_mode = flight_mode if config.expect_mode else None
+        self.log = log if log is not None else get_logger("safety")
+        self.active: dict[tuple[str, str], ActiveFault] = {}
+        self.counts: Counter[str] = Counter()
+        # The latest transitions, in order (tests, soak); bounded for week-long runs.
+        self.events: deque[FailsafeEvent] = deque(maxlen=_EVENTS_KEPT)
+        self.latched: Reaction = Reaction.NONE
+        self.watches: dict[str, SensorWatch] = {}
+        self._subs: list[tuple[str, BoundedQueue[Any]]] = []
+        self._seen_link = False
+        self._seen_armed = False
+        self._leak = False
+        self._close_since: float | None = None
+        self._last_status = -math.inf
+        self._disarm_task: asyncio.Task[None] | None = None
+
+    # -- service ------------------------------------------------------------------------------
+    async def run(self, ready: asyncio.Event) -> None:
+        """Supervise at ``rate_hz`` until cancelled."""
+        self.start(self.clock.now())
+        ready.set()
+        period = 1.0 / self.config.rate_hz
+        deadline = self.clock.now()
+        try:
+            while True:
+                self.check(self.clock.now())
+                if self._disarm_task is not None and self._disarm_task.done():
+                    await self._disarm_task  # surfaces its exception, if any
+                deadline = max(deadline + period, self.clock.now())
+                await self.clock.sleep_until(deadline)
+        finally:
+            for _, sub in self._subs:
+                sub.close()
+            if self._disarm_task is not None and not self._disarm_task.done():
+                self._disarm_task.cancel()
+
+    def start(self, now: float) -> None:
+        """Subscribe and start counting silence from ``now`` (``run`` calls it)."""
+        c = self.config.sensors
+        self.watches = {
+            "ping1d": SensorWatch("ping1d", c.ping1d, now),
+            "sonar": SensorWatch("sonar", c.sonar, now, nan_allowed=True),
+            "heading": SensorWatch("heading", c.heading, now),
+            "depth": SensorWatch("depth", c.depth, now),
+        }
+        self._subs = [
+            ("ping1d", self.bus.queue(Topics.PING1D, "safety", 256)),
+            ("sonar", self.bus.queue(Topics.SONAR, "safety", 256)),
+            ("heading", self.bus.queue(Topics.HEADING, "safety", 256)),
+            ("depth", self.bus.queue(Topics.DEPTH, "safety", 256)),
+            ("telemetry", self.bus.queue(Topics.TELEMETRY, "safety", 1024)),
+            ("health", self.bus.queue(Topics.HEALTH, "safety", 256)),
+        ]
+        self._rejected: dict[str, int] = {}
+
+    # -- one cycle ----------------------------------------------------------------------------
+    def check(self, now: float) -> None:
+        """Judge everything once and apply the reactions."""
+        found: dict[tuple[str, str], tuple[FaultRule, str]] = {}
+        c, r = self.config, self.config.reactions
+        self._drain()
+        for name, watch in self.watches.items():
+            fault = watch.fault(now)
+            if fault is None:
+                continue
+            kind, detail = fault
+            found[(kind, name)] = (r.sensor_fault, detail)
+            since = self._since(kind, name, now)
+            if now - since > self.config.sensor_lost_s:
+                found[("sensor_lost", name)] = (r.sensor_lost, f"{kind} since {since:.1f} s")
+        self._check_vehicle(found, now)
+        self._check_limits(found, now)
+        for (kind, source), held in self.active.items():
+            reversible = held.rule.reaction in (Reaction.PAUSE_HOLD, Reaction.NEUTRAL)
+            if reversible and (kind, source) in found and now - held.since > c.hold_max_s:
+                found[("hold_timeout", source)] = (
+                    r.hold_timeout,
+                    f"{kind} for {now - held.since:.1f} s",
+                )
+        self._transition(found, now)
+        self._apply(now)
+
+    def _since(self, kind: str, name: str, now: float) -> float:
+        # A sensor that changes fault kind (stale -> invalid) has been faulty all along.
+        starts = [f.since for (k, s), f in self.active.items() if s == name and k != "sensor_lost"]
+        return min(starts, default=now)
+
+    def _drain(self) -> None:
+        for name, sub in self._subs:
+            while (msg := sub.poll()) is not None:
+                if name == "telemetry":
+                    if msg.name == "SYS_STATUS":
+                        self._leak = leak_reported(msg.fields)
+                    continue
+                if name == "health":
+                    self._health(msg)
+                    continue
+                value: object
+                if name == "ping1d":
+                    value = msg.distance_m
+                elif name == "sonar":
+                    value = tuple(msg.ranges_m)
+                elif name == "heading":
+                    value = msg.heading_deg
+                else:
+                    value = msg.depth_m
+                self.watches[name].offer(value, msg.stamp)
+
+    def _health(self, record: SensorHealth) -> None:
+        watch = self.watches.get(_HEALTH_NAMES.get(record.sensor, record.sensor))
+        if watch is None:
+            return
+        before = self._rejected.get(record.sensor)
+        self._rejected[record.sensor] = record.rejected
+        quiet = watch.config.alive_reject
+        if before is not None and record.rejected > before and quiet and quiet in record.detail:
+            watch.alive(record.stamp)
+
+    def _we_stopped(self) -> bool:
+        finished = self.mission is not None and self.mission.finished
+        return finished or (self.output is not None and self.output.latched)
+
+    def _check_vehicle(
+        self, found: dict[tuple[str, str], tuple[FaultRule, str]], now: float
+    ) -> None:
+        r = self.config.reactions
+        up = self.link.link_up
+        if up:
+            self._seen_link = True
+        elif self._seen_link:
+            found[("link_lost", "autopilot")] = (r.link_lost, "autopilot HEARTBEAT lost")
+        state = self.link.autopilot
+        if state is None or not up:
+            return
+        if state.armed:
+            self._seen_armed = True
+        if not self._seen_armed or self._we_stopped():
+            return
+        if not state.armed:
+            found[("autopilot_reset", "autopilot")] = (
+                r.autopilot_reset,
+                f"disarmed behind our back (mode {state.mode}, status {state.system_status})",
+            )
+        elif self.flight_mode is not None and state.mode != self.flight_mode:
+            found[("autopilot_reset", "autopilot")] = (
+                r.autopilot_reset,
+                f"mode {state.mode}, expected {self.flight_mode}",
+            )
+
+    def _check_limits(
+        self, found: dict[tuple[str, str], tuple[FaultRule, str]], now: float
+    ) -> None:
+        c, r = self.config, self.config.reactions
+        if self._leak:
+            found[("leak", "autopilot")] = (r.leak, "SYS_STATUS reports a leak")
+        depth = self.bus.last(Topics.DEPTH)
+        if depth is not None and depth.depth_m > c.max_depth_m:
+            found[("depth_limit", "depth")] = (r.depth_limit, f"{depth.depth_m:.2f} m")
+        if c.min_wall_distance_m > 0:
+            closest = self._closest_wall()
+            limit = c.min_wall_distance_m
+            if ("wall_too_close", "sonar") in self.active:
+                limit += _WALL_HYSTERESIS_M  # clear only well clear of the threshold
+            if closest is None or closest >= limit:
+                self._close_since = None
+            else:
+                if self._close_since is None:
+                    self._close_since = now
+                if now - self._close_since >= c.wall_hold_s:
+                    found[("wall_too_close", "sonar")] = (r.wall_too_close, f"{closest:.2f} m")
+
+    def _closest_wall(self) -> float | None:
+        scan = self.bus.last(Topics.SONAR)
+        stale = self.config.sensors.sonar.stale_s
+        if scan is None or self.bus.is_stale(Topics.SONAR, stale):
+            return None
+        finite = [d for d in scan.ranges_m if math.isfinite(d) and d >= 0]
+        return min(finite, default=None)
+
+    # -- transitions and reactions ------------------------------------------------------------
+    def _transition(self, found: dict[tuple[str, str], tuple[FaultRule, str]], now: float) -> None:
+        changed = False
+        for key, (rule, detail) in found.items():
+            if key not in self.active:
+                self.active[key] = ActiveFault(key[0], key[1], rule, now, detail)
+                self.counts[key[0]] += 1
+                self._event(self.active[key], True, now)
+                changed = True
+                if _SEVERITY[rule.reaction] > _SEVERITY[self.latched] and (
+                    rule.reaction in _LATCHING
+                ):
+                    self.latched = rule.reaction
+            else:
+                self.active[key].detail = detail
+        for key in [k for k in self.active if k not in found]:
+            fault = self.active.pop(key)
+            self._event(fault, False, now)
+            changed = True
+        if changed or now - self._last_status >= _STATUS_PERIOD_S:
+            self._publish_status(now)
+
+    def _event(self, fault: ActiveFault, active: bool, now: float) -> None:
+        event = FailsafeEvent(
+            now,
+            fault.fault,
+            fault.source,
+            fault.rule.reaction.value,
+            active,
+            fault.detail,
+            self.counts[fault.fault],
+        )
+        self.events.append(event)
+        self.bus.publish(Topics.FAILSAFE, event)
+        log = self.log.warning if active else self.log.info
+        log(
+            "failsafe",
+            fault=fault.fault,
+            source=fault.source,
+            reaction=fault.rule.reaction.value,
+            active=active,
+            detail=fault.detail,
+            count=self.counts[fault.fault],
+            max_reaction_s=fault.rule.max_reaction_s,
+        )
+
+    def reaction(self) -> Reaction:
+        """The reaction in force: the latched one or the most severe active one."""
+        current = max(
+            (f.rule.reaction for f in self.active.values()),
+            key=_SEVERITY.__getitem__,
+            default=Reaction.NONE,
+        )
+        return max(current, self.latched, key=_SEVERITY.__getitem__)
+
+    def _apply(self, now: float) -> None:
+        reaction = self.reaction()
+        held = any(f.rule.reaction is Reaction.PAUSE_HOLD for f in self.active.values())
+        if reaction is Reaction.DISARM:
+            self.gate.mode = GateMode.NEUTRAL
+            if self._disarm_task is None and self.output is not None:
+                self._disarm_task = asyncio.create_task(
+                    self.output.safe_stop(), name="safety.disarm"
+                )
+        elif reaction is Reaction.SURFACE:
+            self.gate.mode = GateMode.SURFACE
+        elif reaction in (Reaction.PAUSE_HOLD, Reaction.NEUTRAL):
+            self.gate.mode = GateMode.NEUTRAL
+        else:
+            self.gate.mode = GateMode.PASS
+        if self.mission is None:
+            return
+        if _SEVERITY[self.latched] >= _SEVERITY[Reaction.ABORT]:
+            causes = [f"{f.fault}:{f.source}" for f in self.active.values()]
+            self.mission.abort(now, "failsafe " + (", ".join(causes) or self.latched.value))
+        elif held:
+            self.mission.hold(now)
+        else:
+            self.mission.resume(now)
+
+    def status(self, now: float) -> SafetyStatus:
+        """The supervisor's state now."""
+        held = bool(getattr(self.mission, "held", False))
+        aborted = bool(getattr(self.mission, "aborted", False))
+        output = "disarmed" if self._disarm_task is not None else self.gate.mode.value
+        active = tuple(sorted(f"{k}:{s}" for k, s in self.active))
+        return SafetyStatus(now, output, held, aborted, active, dict(self.counts))
+
+    def _publish_status(self, now: float) -> None:
+        self._last_status = now
+        self.bus.publish(Topics.SAFETY, self.status(now))
