@@ -158,7 +158,7 @@ def _print_summary(s: dict[str, Any]) -> None:
         f"exit: {s['exit_reason']}",
         f"collisions        {s['collisions']}",
         f"corners           detected {c['detected']}, missed {c['missed']}, false {c['false']}"
-        f" (recall {fmt(s['corner_recall'])})",
+        f" (recall {fmt(None if s['corner_recall'] is None else round(s['corner_recall'], 3))})",
         f"wall distance     RMSE {fmt(s['wall_distance_rmse_m'], ' m')}",
         f"depth             RMSE {fmt(s['depth_rmse_m'], ' m')}",
         f"heading           RMSE {fmt(s['heading_rmse_deg'], '°')}",
