@@ -8,6 +8,7 @@ export PATH="$PWD/.venv/bin:$PATH"
 echo "== ruff check"; ruff check .
 echo "== ruff format --check"; ruff format --check .
 echo "== mypy --strict rovapp"; mypy --strict rovapp
+echo "== systemd unit"; bash scripts/check-systemd.sh
 echo "== pytest"
 set +e
 pytest -q --timeout=300 "$@"
