@@ -14,11 +14,9 @@ from typing import ClassVar
 from pydantic import Field, field_validator
 
 from rovapp.messages import DepthReading, Topics
-from rovapp.models import StrictModel
 from rovapp.plugins import PluginContext
-from rovapp.sensors.base import DeviceLostError, SupervisedDriver
+from rovapp.sensors.base import DeviceLostError, SupervisedConfig, SupervisedDriver
 from rovapp.sensors.depth import DepthConfig, check_depth_reading, depth_from_pressure
-from rovapp.sensors.health import ReconnectConfig
 from rovapp.sensors.i2c import I2CDevice, I2COpener, i2c_opener_from
 from rovapp.sensors.ms5837 import Calibration, compensate
 from rovapp.sensors.surface import SurfaceCalibration
@@ -31,17 +29,13 @@ _RESET, _ADC_READ, _PROM, _CONVERT_D1, _CONVERT_D2 = 0x1E, 0x00, 0xA0, 0x40, 0x5
 _OSR = (256, 512, 1024, 2048, 4096, 8192)
 
 
-class Bar30Config(StrictModel):
+class Bar30Config(SupervisedConfig):
     """``[sensors.<name>]`` of ``plugin = "bar30_i2c"``."""
 
     connect: str = Field("i2c:1:0x76", description="i2c:BUS:ADDRESS (the MS5837 is at 0x76)")
     interval_s: float = Field(0.1, ge=0.025, le=60.0, description="reading period, s")
     oversampling: int = Field(4096, description="256, 512, 1024, 2048, 4096 (8192: old parts)")
     depth: DepthConfig = Field(default_factory=DepthConfig, description="fluid and limits")
-    health_period_s: float = Field(1.0, gt=0.0, le=60.0, description="health record period, s")
-    reconnect: ReconnectConfig = Field(
-        default_factory=ReconnectConfig, description="backoff after a loss"
-    )
 
     @field_validator("connect")
     @classmethod
@@ -77,7 +71,7 @@ class Bar30Driver(SupervisedDriver[I2CDevice]):
         opener: I2COpener | None = None,
         rng: random.Random | None = None,
     ) -> None:
-        super().__init__(ctx, config.reconnect, health_period_s=config.health_period_s, rng=rng)
+        super().__init__(ctx, config, rng=rng)
         self.config = config
         self._opener = opener if opener is not None else i2c_opener_from(ctx.services)
         self.surface = SurfaceCalibration(config.depth)

@@ -13,13 +13,16 @@ import asyncio
 import random
 from typing import Any, Generic, TypeVar
 
+from pydantic import Field
+
 from rovapp.bus import Topic
 from rovapp.messages import SensorHealth, SensorState
+from rovapp.models import StrictModel
 from rovapp.plugins import PluginContext
 from rovapp.sensors.health import Backoff, HealthTracker, ReconnectConfig
 from rovapp.sensors.links import LinkClosedError
 
-__all__ = ["DeviceLostError", "SupervisedDriver"]
+__all__ = ["DeviceLostError", "SupervisedConfig", "SupervisedDriver"]
 
 R = TypeVar("R")
 M = TypeVar("M")
@@ -29,22 +32,29 @@ class DeviceLostError(Exception):
     """The device stopped answering (too many timeouts); the driver reconnects."""
 
 
+class SupervisedConfig(StrictModel):
+    """The keys every supervised driver's config has: health reporting and reconnection."""
+
+    health_period_s: float = Field(1.0, gt=0.0, le=60.0, description="health record period, s")
+    reconnect: ReconnectConfig = Field(
+        default_factory=ReconnectConfig, description="backoff after a loss"
+    )
+
+
 class SupervisedDriver(Generic[R]):
     """Base of the built-in drivers.
 
     Args:
         ctx: the plugin context (bus, clock, log, services).
-        reconnect: the backoff policy.
-        health_period_s: longest time between two health records.
+        config: the driver's config (its backoff policy and health record period).
         rng: jitter source of the backoff (seed in tests).
     """
 
     def __init__(
         self,
         ctx: PluginContext,
-        reconnect: ReconnectConfig,
+        config: SupervisedConfig,
         *,
-        health_period_s: float = 1.0,
         rng: random.Random | None = None,
     ) -> None:
         self.name = ctx.name
@@ -52,8 +62,8 @@ class SupervisedDriver(Generic[R]):
         self._bus = ctx.bus
         self._clock = ctx.clock
         self._log: Any = ctx.log
-        self._backoff = Backoff(reconnect, rng)
-        self._health = HealthTracker(ctx.name, ctx.bus, ctx.clock, period_s=health_period_s)
+        self._backoff = Backoff(config.reconnect, rng)
+        self._health = HealthTracker(ctx.name, ctx.bus, ctx.clock, period_s=config.health_period_s)
         self._ready: asyncio.Event | None = None
 
     def health(self) -> SensorHealth:

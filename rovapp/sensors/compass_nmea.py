@@ -10,10 +10,8 @@ import pynmea2
 from pydantic import Field, field_validator
 
 from rovapp.messages import HeadingReading, Topics
-from rovapp.models import StrictModel
 from rovapp.plugins import PluginContext
-from rovapp.sensors.base import DeviceLostError, SupervisedDriver
-from rovapp.sensors.health import ReconnectConfig
+from rovapp.sensors.base import DeviceLostError, SupervisedConfig, SupervisedDriver
 from rovapp.sensors.links import ByteLink, LinkOpener, opener_from
 from rovapp.sensors.timing import wait_with_timeout
 from rovapp.sensors.uri import check_connect_uri
@@ -59,7 +57,7 @@ class NmeaLineSplitter:
         return lines
 
 
-class NmeaCompassConfig(StrictModel):
+class NmeaCompassConfig(SupervisedConfig):
     """``[sensors.<name>]`` of ``plugin = "compass_nmea"``."""
 
     connect: str = Field(
@@ -75,10 +73,6 @@ class NmeaCompassConfig(StrictModel):
     timeout_s: float = Field(2.0, gt=0.0, le=60.0, description="longest silence, s")
     max_missed: int = Field(
         3, ge=1, le=1000, description="consecutive silent timeouts before the sensor is 'lost'"
-    )
-    health_period_s: float = Field(1.0, gt=0.0, le=60.0, description="health record period, s")
-    reconnect: ReconnectConfig = Field(
-        default_factory=ReconnectConfig, description="backoff after a loss"
     )
 
     @field_validator("connect")
@@ -116,7 +110,7 @@ class NmeaCompass(SupervisedDriver[ByteLink]):
         opener: LinkOpener | None = None,
         rng: random.Random | None = None,
     ) -> None:
-        super().__init__(ctx, config.reconnect, health_period_s=config.health_period_s, rng=rng)
+        super().__init__(ctx, config, rng=rng)
         self.config = config
         self._opener = opener if opener is not None else opener_from(ctx.services)
         self._accept = frozenset(config.sentences)

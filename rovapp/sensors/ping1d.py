@@ -18,11 +18,9 @@ from pydantic import Field, field_validator, model_validator
 
 from rovapp.bus import Topic
 from rovapp.messages import RangeReading, Topics
-from rovapp.models import StrictModel
 from rovapp.ping_protocol import PING1D_DEFINITIONS
 from rovapp.plugins import PluginContext
-from rovapp.sensors.base import DeviceLostError, SupervisedDriver
-from rovapp.sensors.health import ReconnectConfig
+from rovapp.sensors.base import DeviceLostError, SupervisedConfig, SupervisedDriver
 from rovapp.sensors.links import ByteLink, LinkOpener, opener_from
 from rovapp.sensors.ping_client import PingClient, PingNackError
 from rovapp.sensors.uri import check_connect_uri
@@ -30,7 +28,7 @@ from rovapp.sensors.uri import check_connect_uri
 __all__ = ["Ping1DConfig", "Ping1DDriver"]
 
 
-class Ping1DConfig(StrictModel):
+class Ping1DConfig(SupervisedConfig):
     """``[sensors.<name>]`` of a Ping1D (``plugin = "ping1d"``)."""
 
     connect: str = Field(
@@ -64,10 +62,6 @@ class Ping1DConfig(StrictModel):
     reply_timeout_s: float = Field(0.5, gt=0.0, le=10.0, description="wait per request, s")
     max_missed: int = Field(
         5, ge=1, le=1000, description="consecutive timeouts before the device counts as lost"
-    )
-    health_period_s: float = Field(1.0, gt=0.0, le=60.0, description="health record period, s")
-    reconnect: ReconnectConfig = Field(
-        default_factory=ReconnectConfig, description="backoff after a loss"
     )
 
     @field_validator("connect")
@@ -103,7 +97,7 @@ class Ping1DDriver(SupervisedDriver[ByteLink]):
         opener: LinkOpener | None = None,
         rng: random.Random | None = None,
     ) -> None:
-        super().__init__(ctx, config.reconnect, health_period_s=config.health_period_s, rng=rng)
+        super().__init__(ctx, config, rng=rng)
         self.config = config
         self._opener = opener if opener is not None else opener_from(ctx.services)
         # The built-in topic object when it is the default, so subscribers of Topics.PING1D

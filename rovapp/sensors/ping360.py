@@ -23,12 +23,10 @@ from brping import definitions as d
 from pydantic import Field, field_validator
 
 from rovapp.messages import SonarScan, Topics
-from rovapp.models import StrictModel
 from rovapp.ping_protocol import PING360_DEFINITIONS
 from rovapp.plugins import PluginContext
-from rovapp.sensors.base import DeviceLostError, SupervisedDriver
+from rovapp.sensors.base import DeviceLostError, SupervisedConfig, SupervisedDriver
 from rovapp.sensors.filters import LowPass, LowPassConfig
-from rovapp.sensors.health import ReconnectConfig
 from rovapp.sensors.links import ByteLink, LinkOpener, opener_from
 from rovapp.sensors.ping_client import PingClient, PingNackError
 from rovapp.sensors.sonar_detector import (
@@ -45,7 +43,7 @@ __all__ = ["Ping360Config", "Ping360Driver", "head_gradians"]
 GRADIANS = 400
 
 
-class Ping360Config(StrictModel):
+class Ping360Config(SupervisedConfig):
     """``[sensors.<name>]`` of a Ping360 (``plugin = "ping360"``)."""
 
     connect: str = Field(
@@ -86,10 +84,6 @@ class Ping360Config(StrictModel):
     )
     detector: DetectorConfig = Field(default_factory=DetectorConfig, description="detector")
     lowpass: LowPassConfig = Field(default_factory=LowPassConfig, description="range filter")
-    health_period_s: float = Field(1.0, gt=0.0, le=60.0, description="health record period, s")
-    reconnect: ReconnectConfig = Field(
-        default_factory=ReconnectConfig, description="backoff after a loss"
-    )
 
     @field_validator("connect")
     @classmethod
@@ -132,7 +126,7 @@ class Ping360Driver(SupervisedDriver[ByteLink]):
         opener: LinkOpener | None = None,
         rng: random.Random | None = None,
     ) -> None:
-        super().__init__(ctx, config.reconnect, health_period_s=config.health_period_s, rng=rng)
+        super().__init__(ctx, config, rng=rng)
         self.config = config
         self._opener = opener if opener is not None else opener_from(ctx.services)
         c = config

@@ -8,9 +8,8 @@ from typing import Any
 from pydantic import Field
 
 from rovapp.messages import MavlinkTelemetry
-from rovapp.models import StrictModel
 from rovapp.plugins import PluginContext
-from rovapp.sensors.base import DeviceLostError, SupervisedDriver
+from rovapp.sensors.base import DeviceLostError, SupervisedConfig, SupervisedDriver
 from rovapp.sensors.health import ReconnectConfig
 from rovapp.sensors.mavlink_feed import TelemetryFeed
 from rovapp.sensors.timing import wait_with_timeout
@@ -18,7 +17,7 @@ from rovapp.sensors.timing import wait_with_timeout
 __all__ = ["TelemetryDriver", "TelemetryDriverConfig"]
 
 
-class TelemetryDriverConfig(StrictModel):
+class TelemetryDriverConfig(SupervisedConfig):
     """Settings every MAVLink-fed driver has."""
 
     timeout_s: float = Field(
@@ -30,7 +29,6 @@ class TelemetryDriverConfig(StrictModel):
     max_age_s: float = Field(
         0.5, gt=0.0, le=60.0, description="older messages (by their stamp) are rejected, s"
     )
-    health_period_s: float = Field(1.0, gt=0.0, le=60.0, description="health record period, s")
     reconnect: ReconnectConfig = Field(
         default_factory=ReconnectConfig, description="backoff before re-subscribing"
     )
@@ -48,7 +46,7 @@ class TelemetryDriver(SupervisedDriver[TelemetryFeed]):
         *,
         rng: random.Random | None = None,
     ) -> None:
-        super().__init__(ctx, config.reconnect, health_period_s=config.health_period_s, rng=rng)
+        super().__init__(ctx, config, rng=rng)
         self._tconfig = config
 
     async def _open(self) -> TelemetryFeed:
