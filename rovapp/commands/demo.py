@@ -112,6 +112,9 @@ def _run(args: argparse.Namespace) -> int:
         raise UsageError(f"--seed must be >= 0, got {args.seed}")
     path = config_path(args)
     data = _raw(path)
+    from rovapp.config import parse_config
+
+    parse_config(data, str(path))  # the file as written must be valid before any variant of it
     configure_logging("warning", "console" if sys.stderr.isatty() else "json")
     if args.compare:
         return _compare(args, path, data)
