@@ -220,6 +220,14 @@ class Arbiter:
     def __init__(self, config: ArbiterConfig | None = None) -> None:
         self.config = config if config is not None else ArbiterConfig()
         self._ruled = sorted({b for r in self.config.rules for b in r.then})
+        # Evaluated every control cycle (on each sensor reading): flatten the validated rule
+        # base once into tuples, so a cycle does no label formatting or model attribute access.
+        self._inputs = tuple((var, spec.source, spec) for var, spec in self.config.inputs.items())
+        self._rules = tuple(
+            (r.label, tuple(r.if_.items()), tuple(r.then.get(b, 0.0) for b in self._ruled))
+            for r in self.config.rules
+        )
+        self._product = self.config.t_norm == "product"
 
     @property
     def ruled_behaviours(self) -> list[str]:
@@ -235,22 +243,23 @@ class Arbiter:
         Returns:
             The inputs used, each rule's strength and each ruled behaviour's activation.
         """
-        cfg = self.config
-        inputs = {var: errors.get(spec.source) for var, spec in cfg.inputs.items()}
-        grades = {var: spec.memberships(inputs[var]) for var, spec in cfg.inputs.items()}
+        inputs = {var: errors.get(source) for var, source, _ in self._inputs}
+        grades = {var: spec.memberships(inputs[var]) for var, _, spec in self._inputs}
         strengths: dict[str, float] = {}
-        sums = dict.fromkeys(self._ruled, 0.0)
+        sums = [0.0] * len(self._ruled)
         total = 0.0
-        for rule in cfg.rules:
-            mus = [grades[var][term] for var, term in rule.if_.items()]
-            w = math.prod(mus) if cfg.t_norm == "product" else min(mus, default=1.0)
-            strengths[rule.label] = w
+        for label, antecedent, then in self._rules:
+            mus = [grades[var][term] for var, term in antecedent]
+            w = math.prod(mus) if self._product else min(mus, default=1.0)
+            strengths[label] = w
             total += w
-            for behaviour in self._ruled:
-                sums[behaviour] += w * rule.then.get(behaviour, 0.0)
+            for i, a in enumerate(then):
+                sums[i] += w * a
         # With complementary terms and full coverage the strengths sum to 1; the division
         # keeps partial rule bases meaningful. No rule firing at all: everything off.
-        activations = {b: (s / total if total > 0 else 0.0) for b, s in sums.items()}
+        activations = {
+            b: (s / total if total > 0 else 0.0) for b, s in zip(self._ruled, sums, strict=True)
+        }
         return ArbiterResult(inputs, strengths, activations)
 
     def activation(self, result: ArbiterResult, behaviour: str) -> float:

@@ -19,8 +19,9 @@ latest message and drops per subscriber, so "is this stale?" is one call: :meth:
 from __future__ import annotations
 
 import asyncio
+import fnmatch
 from collections import deque
-from collections.abc import AsyncIterator
+from collections.abc import AsyncIterator, Callable, Iterable
 from dataclasses import dataclass
 from typing import Generic, TypeVar
 
@@ -35,6 +36,7 @@ __all__ = [
     "SubscriptionStats",
     "Topic",
     "TopicStats",
+    "Watch",
 ]
 
 T = TypeVar("T")
@@ -236,12 +238,35 @@ class TopicStats:
     subscribers: tuple[SubscriptionStats, ...]
 
 
+class Watch:
+    """Calls a function after every publish on the topics whose names match some patterns.
+
+    Not created directly: use :meth:`Bus.watch`. The callback runs synchronously inside
+    :meth:`Bus.publish`, so it must be quick and must not raise; it gets no message (read it
+    from a subscription). Made for wake-ups: the control loop's "a sensor reading arrived".
+    """
+
+    def __init__(self, bus: Bus, patterns: tuple[str, ...], callback: Callable[[], None]) -> None:
+        self._bus = bus
+        self.patterns = patterns
+        self.callback = callback
+
+    def matches(self, name: str) -> bool:
+        """True when topic ``name`` matches one of the patterns (shell-style, as in recording)."""
+        return any(fnmatch.fnmatchcase(name, p) for p in self.patterns)
+
+    def close(self) -> None:
+        """Stop calling the callback. Idempotent."""
+        self._bus._unwatch(self)
+
+
 class _TopicState:
-    __slots__ = ("count", "last", "last_time", "rate", "subscribers", "topic")
+    __slots__ = ("count", "last", "last_time", "rate", "subscribers", "topic", "watchers")
 
     def __init__(self, topic: Topic[object]) -> None:
         self.topic = topic
         self.subscribers: list[Subscription[object]] = []
+        self.watchers: list[Callable[[], None]] = []
         self.count = 0
         self.rate = 0.0
         self.last_time: float | None = None
@@ -261,11 +286,13 @@ class Bus:
     def __init__(self, clock: Clock | None = None) -> None:
         self._clock: Clock = clock if clock is not None else WallClock()
         self._topics: dict[str, _TopicState] = {}
+        self._watches: list[Watch] = []
 
     def _state(self, topic: Topic[T]) -> _TopicState:
         state = self._topics.get(topic.name)
         if state is None:
             state = _TopicState(topic)  # type: ignore[arg-type]
+            state.watchers = [w.callback for w in self._watches if w.matches(topic.name)]
             self._topics[topic.name] = state
         elif state.topic.type is not topic.type:
             msg = (
@@ -299,6 +326,8 @@ class Bus:
         state.count += 1
         for sub in state.subscribers:
             sub._offer(message)
+        for callback in state.watchers:
+            callback()
 
     def latest(self, topic: Topic[T], name: str) -> LatestValue[T]:
         """Subscribe with latest-value semantics; ``name`` identifies the reader in statistics."""
@@ -311,6 +340,26 @@ class Bus:
         sub = BoundedQueue(self, topic, name, maxsize)
         self._state(topic).subscribers.append(sub)  # type: ignore[arg-type]
         return sub
+
+    def watch(self, patterns: Iterable[str], callback: Callable[[], None]) -> Watch:
+        """Call ``callback()`` after each publish on a topic matching one of ``patterns``.
+
+        Patterns are topic names or shell patterns (``"sensors.*"``); topics that appear later
+        are matched when they first appear. See :class:`Watch` for the callback's rules.
+        """
+        watch = Watch(self, tuple(patterns), callback)
+        self._watches.append(watch)
+        for name, state in self._topics.items():
+            if watch.matches(name):
+                state.watchers.append(callback)
+        return watch
+
+    def _unwatch(self, watch: Watch) -> None:
+        if watch in self._watches:
+            self._watches.remove(watch)
+            for state in self._topics.values():
+                if watch.callback in state.watchers:
+                    state.watchers.remove(watch.callback)
 
     def _unsubscribe(self, sub: Subscription[T]) -> None:
         state = self._topics.get(sub.topic.name)

@@ -12,9 +12,19 @@ import asyncio
 import heapq
 import itertools
 import time
+from collections.abc import Callable
 from typing import Protocol, runtime_checkable
 
-__all__ = ["Clock", "VirtualClock", "WallClock"]
+__all__ = ["Clock", "Timer", "VirtualClock", "WallClock"]
+
+
+@runtime_checkable
+class Timer(Protocol):
+    """A pending :meth:`Clock.call_at` callback."""
+
+    def cancel(self) -> object:
+        """Do not run the callback (no effect once it ran)."""
+        ...
 
 
 @runtime_checkable
@@ -31,6 +41,14 @@ class Clock(Protocol):
 
     async def sleep_until(self, deadline: float) -> None:
         """Suspend the caller until :meth:`now` reaches ``deadline``."""
+        ...
+
+    def call_at(self, deadline: float, callback: Callable[[], None]) -> Timer:
+        """Run ``callback`` (plain, quick, non-raising) from the event loop at ``deadline``.
+
+        The building block of waits that end on whichever comes first, an event or a time
+        (:class:`rovapp.wakeup.Wakeup`), without a task per wait.
+        """
         ...
 
 
@@ -50,6 +68,10 @@ class WallClock:
     async def sleep_until(self, deadline: float) -> None:
         """Sleep until the monotonic clock reaches ``deadline``."""
         await asyncio.sleep(max(0.0, deadline - self.now()))
+
+    def call_at(self, deadline: float, callback: Callable[[], None]) -> Timer:
+        """Schedule ``callback`` on the running loop (its time base is ``time.monotonic``)."""
+        return asyncio.get_running_loop().call_at(deadline, callback)
 
 
 class VirtualClock:
@@ -100,6 +122,16 @@ class VirtualClock:
         fut: asyncio.Future[None] = asyncio.get_running_loop().create_future()
         heapq.heappush(self._sleepers, (deadline, next(self._counter), fut))
         await fut
+
+    def call_at(self, deadline: float, callback: Callable[[], None]) -> Timer:
+        """Run ``callback`` when virtual time reaches ``deadline`` (soon, if it has already)."""
+        fut: asyncio.Future[None] = asyncio.get_running_loop().create_future()
+        fut.add_done_callback(lambda f: None if f.cancelled() else callback())
+        if deadline <= self._now:
+            fut.set_result(None)
+        else:
+            heapq.heappush(self._sleepers, (deadline, next(self._counter), fut))
+        return fut  # a cancelled future is dropped from the heap lazily
 
     async def advance(self, delta: float) -> None:
         """Move time forward by ``delta`` seconds, waking every sleeper due on the way."""

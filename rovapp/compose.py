@@ -97,6 +97,7 @@ def build_parts(
         bus=bus,
         clock=clock,
         rate_hz=root.app.control_rate_hz,
+        trigger=root.app.control_trigger,
         services=shared,
         log=get_logger("control"),
         heartbeat=heartbeat,

@@ -15,7 +15,7 @@ import tomllib
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
@@ -60,6 +60,10 @@ class ShutdownConfig(StrictModel):
     logs_s: float = Field(1.0, gt=0, le=30, description="flush logs and recordings")
 
 
+#: The sensor topics of the default drivers: a reading on any of them starts a control cycle.
+DEFAULT_CONTROL_TRIGGER = ("sensors.ping1d", "sensors.sonar", "sensors.heading", "sensors.depth")
+
+
 class AppConfig(StrictModel):
     """Application-wide settings."""
 
@@ -67,7 +71,18 @@ class AppConfig(StrictModel):
     log_format: Literal["auto", "console", "json"] = Field(
         "auto", description="auto: console on a TTY, JSON lines otherwise (journald)"
     )
-    control_rate_hz: float = Field(20.0, ge=1, le=200, description="control-loop rate")
+    control_rate_hz: float = Field(
+        20.0,
+        ge=1,
+        le=200,
+        description="control-loop rate: the minimum rate when control_trigger names topics "
+        "(a cycle at the latest every 1/control_rate_hz s), else the fixed rate",
+    )
+    control_trigger: tuple[Annotated[str, Field(min_length=1)], ...] = Field(
+        DEFAULT_CONTROL_TRIGGER,
+        description="topic names or shell patterns whose readings start a control cycle at "
+        "once (low latency); [] for a fixed-rate loop",
+    )
     ready_timeout_s: float = Field(10.0, gt=0, le=120, description="drivers must be ready by then")
     flight_mode: Literal["MANUAL", "STABILIZE", "ALT_HOLD"] | None = Field(
         "ALT_HOLD",

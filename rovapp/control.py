@@ -1,5 +1,12 @@
 """The control loop: mission → behaviours → arbiter → ``FusedCommand``, once per cycle.
 
+A cycle runs as soon as a reading arrives on one of the *trigger* topics (``[app]
+control_trigger``: the sensor topics by default), so a reading reaches the thrusters without
+waiting for a timer tick, and at the latest one period (``1 / control_rate_hz``) after the
+previous cycle, so a silent sensor still starves its behaviour and the mission clock still
+ticks. Readings that arrive together (or during a cycle) are handled by one cycle. With no
+trigger topics the loop runs on a fixed grid of ``control_rate_hz``.
+
 Every cycle, on the injected clock: the mission steps (phase, references); every active
 behaviour steps (a command, or nothing when starved); the arbiter evaluates its rule base on
 the behaviours' errors, giving each behaviour an activation; the fresh commands are fused per
@@ -27,6 +34,7 @@ from rovapp.messages import ArbiterDebug, BehaviourCommand, FusedCommand, Topics
 from rovapp.mission import Mission, MissionConfig
 from rovapp.ops.watchdog import NULL_HEARTBEAT, Heartbeat
 from rovapp.plugins import Behaviour, PluginContext
+from rovapp.wakeup import Wakeup
 
 __all__ = ["ControlLoop", "NavigationConfig"]
 
@@ -47,9 +55,10 @@ class ControlLoop:
         mission: the mission (also the behaviours' references).
         behaviours: the behaviour instances, stepped in this order.
         arbiter: rule base and fusion.
-        rate_hz: control rate.
+        rate_hz: the fixed rate, or with ``trigger`` the minimum rate.
         log: a structlog logger (default: a fresh one bound to ``control``).
         heartbeat: called after every completed cycle (the systemd watchdog pinger).
+        trigger: topic names or shell patterns whose publishes start a cycle (empty: fixed rate).
     """
 
     def __init__(
@@ -63,6 +72,7 @@ class ControlLoop:
         rate_hz: float = 20.0,
         log: Any = None,
         heartbeat: Heartbeat = NULL_HEARTBEAT,
+        trigger: Sequence[str] = (),
     ) -> None:
         if rate_hz <= 0:
             raise ValueError(f"rate_hz must be positive, got {rate_hz}")
@@ -75,8 +85,11 @@ class ControlLoop:
         self.log = log if log is not None else structlog.get_logger("rovapp.control")
         #: Called after every completed cycle: systemd's watchdog follows the loop itself.
         self.heartbeat = heartbeat
+        self.trigger = tuple(trigger)
         self._prepared = False
         self.cycles = 0
+        #: Cycles started by a trigger-topic publish (the rest ran on the period).
+        self.triggered_cycles = 0
         self.overruns = 0
         #: Exceptions raised by each behaviour's step (its command is dropped that cycle).
         self.faults: dict[str, int] = {b.name: 0 for b in self.behaviours}
@@ -93,6 +106,7 @@ class ControlLoop:
         services: Mapping[str, object] | None = None,
         log: Any = None,
         heartbeat: Heartbeat = NULL_HEARTBEAT,
+        trigger: Sequence[str] = (),
     ) -> ControlLoop:
         """Build the mission, the behaviour plugins and the arbiter from configuration.
 
@@ -102,6 +116,7 @@ class ControlLoop:
             bus: the event bus.
             clock: the clock.
             rate_hz: control rate (``[app] control_rate_hz``).
+            trigger: topics that start a cycle (``[app] control_trigger``).
             services: extra shared objects for the plugins; ``mission`` is added here.
             log: a structlog logger.
             heartbeat: called after every cycle (the systemd watchdog).
@@ -131,6 +146,7 @@ class ControlLoop:
             rate_hz=rate_hz,
             log=base_log.bind(kind="control"),
             heartbeat=heartbeat,
+            trigger=trigger,
         )
 
     async def prepare(self) -> None:
@@ -189,6 +205,8 @@ class ControlLoop:
 
         Cancellation ends the loop too; either way one neutral command is published last.
         """
+        wake = Wakeup(self.clock)
+        watch = self.bus.watch(self.trigger, wake.set) if self.trigger else None
         await self.prepare()
         missing = self.arbiter.config.missing_combinations()
         if missing:
@@ -206,6 +224,11 @@ class ControlLoop:
                 if self.mission.finished:
                     self.log.info("mission finished", **_status_fields(self.mission, now))
                     return
+                if watch is not None:
+                    # Event-driven: the next reading, or one period of silence, whichever first.
+                    if await wake.wait_until(now + self.period):
+                        self.triggered_cycles += 1
+                    continue
                 deadline += self.period
                 if deadline < self.clock.now():
                     # Fell behind (a slow cycle): skip the missed ticks instead of bursting.
@@ -213,6 +236,8 @@ class ControlLoop:
                     deadline = self.clock.now()
                 await self.clock.sleep_until(deadline)
         finally:
+            if watch is not None:
+                watch.close()
             self.bus.publish(Topics.FUSED, FusedCommand(self.clock.now()))
             for behaviour in self.behaviours:
                 behaviour.deactivate()

@@ -4,9 +4,9 @@
   subprocess on loopback. A :class:`TapBus` notes when each sensor reading and each fused
   command is published, a :class:`TimedTransport` around the vehicle link's UDP transport notes
   when each RC_CHANNELS_OVERRIDE datagram leaves. The latency of a reading is the time to the
-  first override sent after the first fused command computed after it: it includes the waits
-  for the next tick of the fixed-rate control loop and output stage, which is what the
-  autopilot experiences. Both parts are reported too.
+  first override sent after the first fused command computed after it: what the autopilot
+  experiences, including any wait for the control loop or the output stage. Both parts are
+  reported too, and the same figures for the fixed-rate peer (``control_trigger = []``).
 * :func:`process_figures` runs ``rovapp run`` as its own process (what a user runs): time to
   its ``running`` log line, its CPU time over wall time, and its peak RSS next to the
   simulator's.
@@ -141,9 +141,12 @@ async def _in_process(config: Path, warmup_s: float, seconds: float) -> dict[str
         task = tg.create_task(app.run(stop), name="bench.app")
         await asyncio.wait_for(app.ready.wait(), 30.0)
         await asyncio.sleep(warmup_s)
+        loop, output = parts.control[0], parts.output
+        counts0 = _counts(loop, output)
         t0, c0 = time.monotonic(), time.process_time()
         await asyncio.sleep(seconds)
         t1, c1 = time.monotonic(), time.process_time()
+        counts1 = _counts(loop, output)
         stop.set()
         await task
 
@@ -154,6 +157,8 @@ async def _in_process(config: Path, warmup_s: float, seconds: float) -> dict[str
     chains = _chain(sensor, bus.times["arbiter.fused"], transport.sent)
     rates = {name: len(window(bus.times[name])) / (t1 - t0) for name in SENSOR_TOPICS}
     rates["rc_override"] = len(window(transport.sent)) / (t1 - t0)
+    # Why the loop cycled and why a frame left: a reading (or a new command) vs the period.
+    rates |= {k: (counts1[k] - counts0[k]) / (t1 - t0) for k in counts0}
     return {
         "seconds": t1 - t0,
         "rates_hz": rates,
@@ -162,22 +167,51 @@ async def _in_process(config: Path, warmup_s: float, seconds: float) -> dict[str
     }
 
 
-async def _latency(base: Path, warmup_s: float, seconds: float) -> dict[str, Any]:
+def _counts(loop: Any, output: Any) -> dict[str, int]:
+    return {
+        "control_cycles": getattr(loop, "cycles", 0),
+        "control_cycles_triggered": getattr(loop, "triggered_cycles", 0),
+        "output_frames": output.frames,
+        "output_frames_on_command": output.command_frames,
+    }
+
+
+#: The peer run next to the shipped config: the same app with a fixed-rate control loop.
+FIXED_RATE_PEER: dict[str, Any] = {"app.control_trigger": []}
+
+
+async def _latency(
+    base: Path, warmup_s: float, seconds: float, extra: dict[str, Any] | None = None
+) -> dict[str, Any]:
     with tempfile.TemporaryDirectory(prefix="rovapp-bench-") as tmp:
-        config = bench_config(base, Path(tmp))
+        config = bench_config(base, Path(tmp), extra)
         async with running_sim(config):
             return await _in_process(config, warmup_s, seconds)
 
 
-def latency_figures(base: Path, seconds: float = 20.0, warmup_s: float = 2.0) -> dict[str, Any]:
+def latency_figures(
+    base: Path, seconds: float = 20.0, warmup_s: float = 2.0, *, peer: bool = True
+) -> dict[str, Any]:
     """End-to-end control latency and the app's CPU share, in process (see the module doc).
 
     Args:
         base: the config to run (ports are moved to free ones).
         seconds: the measured window.
         warmup_s: time after READY before the window opens (arming, first sonar sector).
+        peer: also run the fixed-rate loop (``control_trigger = []``) right after, and report
+            it with the ratios of the two runs (one run, so machine load affects both alike).
     """
-    return asyncio.run(_latency(base, warmup_s, seconds))
+    shipped = asyncio.run(_latency(base, warmup_s, seconds))
+    if not peer:
+        return shipped
+    fixed = asyncio.run(_latency(base, warmup_s, seconds, FIXED_RATE_PEER))
+    shipped["fixed_rate_peer"] = fixed
+    shipped["ratios"] = {
+        "p99_fixed/event_driven": fixed["latency"]["total"]["p99_ms"]
+        / shipped["latency"]["total"]["p99_ms"],
+        "cpu_event_driven/fixed": shipped["cpu_share_of_one_core"] / fixed["cpu_share_of_one_core"],
+    }
+    return shipped
 
 
 async def _ready_line(stream: asyncio.StreamReader) -> bool:

@@ -31,11 +31,12 @@ def _free_port(kind: int) -> int:
         return int(s.getsockname()[1])
 
 
-def bench_config(base: Path, directory: Path) -> Path:
+def bench_config(base: Path, directory: Path, extra: dict[str, Any] | None = None) -> Path:
     """Write ``base`` with the simulator and the app moved to free ports; return its path.
 
     The status socket goes to ``directory`` too; logs are JSON at info level (the start-up
-    time is read from the ``running`` line).
+    time is read from the ``running`` line). ``extra`` holds further dotted-key overrides (a
+    peer configuration, e.g. ``{"app.control_trigger": []}``).
     """
     from rovapp.commands.config import to_toml  # noqa: PLC0415
     from rovapp.demo.variants import apply  # noqa: PLC0415
@@ -54,6 +55,7 @@ def bench_config(base: Path, directory: Path) -> Path:
         "ops.status.socket": str(directory / "status.sock"),
         "app.log_format": "json",
         "app.log_level": "info",
+        **(extra or {}),
     }
     if "ping1d_forward_port" in data.get("sim", {}).get("endpoints", {}):
         overrides["sim.endpoints.ping1d_forward_port"] = _free_port(socket.SOCK_DGRAM)

@@ -68,6 +68,7 @@ async def _replay(args: argparse.Namespace) -> dict[str, Any]:
         bus=bus,
         clock=clock,
         rate_hz=loaded.root.app.control_rate_hz,
+        trigger=loaded.root.app.control_trigger,
     )
     replayed = await replay_decisions(items, loop, bus, clock)
     divergence = compare_decisions(recorded, replayed)

@@ -49,9 +49,14 @@ class DofOutputConfig(StrictModel):
 
 
 class OutputConfig(StrictModel):
-    """The fixed-rate RC_CHANNELS_OVERRIDE sender and its watchdog."""
+    """The RC_CHANNELS_OVERRIDE sender (each new command, plus a keep-alive) and its watchdog."""
 
-    rate_hz: float = Field(20.0, ge=2.0, le=50.0, description="override send rate")
+    rate_hz: float = Field(
+        20.0,
+        ge=2.0,
+        le=50.0,
+        description="minimum override rate (keep-alive); new commands are sent at once",
+    )
     watchdog_s: float = Field(
         0.3, gt=0.0, le=2.0, description="a FusedCommand older than this is replaced by neutral"
     )

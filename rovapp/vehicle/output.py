@@ -1,10 +1,13 @@
-"""The output stage: the one task that commands the thrusters, at a fixed rate, with a watchdog.
+"""The output stage: the one task that commands the thrusters, with a watchdog.
 
-Every cycle it takes the newest :class:`~rovapp.messages.FusedCommand` from the bus. If that
-command is younger than ``watchdog_s`` it is converted to RC channels, otherwise neutral is sent
-(a dead arbiter can never leave the vehicle running on its last command). However the task ends
-— normal stop, an exception anywhere in the loop, cancellation, or loss of the autopilot's
-HEARTBEAT — it sends ``stop_neutral_frames`` neutral frames and then disarms.
+It sends a frame as soon as a new :class:`~rovapp.messages.FusedCommand` is published (so a
+decision leaves for the autopilot within the same event-loop pass), and otherwise at least every
+``1 / rate_hz`` s, which keeps ArduSub's RC_OVERRIDE_TIME from expiring while the control loop is
+quiet. Each frame carries the newest command if it is younger than ``watchdog_s``, otherwise
+neutral (a dead arbiter can never leave the vehicle running on its last command).
+
+However the task ends — normal stop, an exception anywhere in the loop, cancellation, or loss of
+the autopilot's HEARTBEAT — it sends ``stop_neutral_frames`` neutral frames and then disarms.
 
 The neutral frames are written before the stop sequence's first suspension point, so even a
 second cancellation arriving during the stop cannot prevent them from leaving (UDP and in-memory
@@ -26,6 +29,7 @@ from rovapp.vehicle.config import DofOutputConfig, OutputConfig
 from rovapp.vehicle.errors import CommandRejectedError, CommandTimeoutError, VehicleLinkLostError
 from rovapp.vehicle.link import VehicleLink
 from rovapp.vehicle.session import AutopilotState
+from rovapp.wakeup import Wakeup
 
 __all__ = [
     "ARDUSUB_SIGN",
@@ -145,7 +149,7 @@ class RcOverrideWriter:
 
 
 class OutputStage:
-    """The fixed-rate sender with watchdog and neutral-then-disarm on every exit.
+    """Sends each new command (at least ``rate_hz``), with watchdog and neutral-then-disarm.
 
     Args:
         link: the open vehicle link (pymavlink or MAVSDK backend).
@@ -177,10 +181,13 @@ class OutputStage:
         self.writer: OutputWriter = writer
         self.log = log if log is not None else structlog.get_logger("rovapp.vehicle.output")
         self.frames = 0
+        #: Frames sent because a new command arrived (the rest were keep-alives).
+        self.command_frames = 0
         self.neutral_frames = 0
         self.watchdog_trips = 0
         self.stopped_because: str | None = None
         self._stop = asyncio.Event()
+        self._wake: Wakeup | None = None
         self._latched = False
         self._disarmed = False
 
@@ -189,6 +196,13 @@ class OutputStage:
     def request_stop(self) -> None:
         """Ask :meth:`run` to finish after its current cycle (neutral, then disarm)."""
         self._stop.set()
+        if self._wake is not None:
+            self._wake.set()
+
+    def poke(self) -> None:
+        """Send a frame now rather than at the next command or period (e.g. a failsafe began)."""
+        if self._wake is not None:
+            self._wake.set()
 
     @property
     def latched(self) -> bool:
@@ -208,19 +222,22 @@ class OutputStage:
         return cmd is not None and 0.0 <= now - cmd.stamp <= self.config.watchdog_s
 
     async def run(self, ready: asyncio.Event | None = None) -> None:
-        """Send at ``rate_hz`` until stopped, cancelled, or the autopilot link is lost.
+        """Send on each new command, at least at ``rate_hz``, until stopped or the link is lost.
+
+        Cancellation also ends it; every exit sends neutral and then disarms.
 
         Raises:
             VehicleLinkLostError: the autopilot HEARTBEAT stopped after having been seen (after the
                 neutral frames and the disarm attempt).
         """
         sub = self.bus.latest(Topics.FUSED, "vehicle.output")
+        wake = self._wake = Wakeup(self.clock)
+        watch = self.bus.watch((Topics.FUSED.name,), wake.set)
         period = 1.0 / self.config.rate_hz
         reason = "stop requested"
         fresh_before = False
         seen_link = False
         try:
-            next_t = self.clock.now()
             if ready is not None:
                 ready.set()
             while not self._stop.is_set():
@@ -244,10 +261,9 @@ class OutputStage:
                     self.neutral_frames += 1
                 fresh_before = fresh
                 self.frames += 1
-                next_t += period
-                # After an overrun (slow loop) restart the grid rather than burst to catch up.
-                next_t = max(next_t, self.clock.now())
-                await self.clock.sleep_until(next_t)
+                # The next command, or one period without one (keep-alive / watchdog check).
+                if await wake.wait_until(self.clock.now() + period):
+                    self.command_frames += 1
         except asyncio.CancelledError:
             reason = "cancelled"
             raise
@@ -257,7 +273,9 @@ class OutputStage:
             reason = f"crash: {exc!r}"
             raise
         finally:
+            watch.close()
             sub.close()
+            self._wake = None
             self.stopped_because = reason
             await self._safe_stop(reason)
 

@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 
 from rovapp.bus import Bus
 from rovapp.clock import VirtualClock
-from rovapp.config import parse_config
+from rovapp.config import DEFAULT_CONTROL_TRIGGER, parse_config
 from rovapp.control import ControlLoop, NavigationConfig
 from rovapp.messages import (
     DepthReading,
@@ -151,6 +151,7 @@ def build(
     navigation: NavigationConfig | None = None,
     behaviours: dict[str, dict[str, object]] | None = None,
     sim_config: SimConfig | None = None,
+    trigger: tuple[str, ...] = DEFAULT_CONTROL_TRIGGER,
 ) -> tuple[Simulation, Bus, VirtualClock, ControlLoop]:
     base = sim_config or SimConfig()
     sim = Simulation(base.model_copy(update={"seed": seed, "start": start}))
@@ -158,8 +159,9 @@ def build(
     bus = Bus(clock)
     tables = behaviours or {"heading": {}, "depth": {}, "edge": {}, "cruise": {}, "contour": {}}
     loaded = parse_config({"behaviours": tables}, "<test>")
+    # The app's loop: a cycle on every sensor reading, at least every 50 ms.
     loop = ControlLoop.from_config(
-        navigation or NavigationConfig(), loaded.behaviours, bus=bus, clock=clock
+        navigation or NavigationConfig(), loaded.behaviours, bus=bus, clock=clock, trigger=trigger
     )
     return sim, bus, clock, loop
 

@@ -11,7 +11,7 @@ import pytest
 
 from rovapp.bus import Bus
 from rovapp.clock import VirtualClock
-from rovapp.config import parse_config
+from rovapp.config import DEFAULT_CONTROL_TRIGGER, parse_config
 from rovapp.control import ControlLoop, NavigationConfig
 from rovapp.messages import ArbiterDebug, Topics
 from rovapp.ops.config import RecordingConfig
@@ -68,7 +68,10 @@ def _fresh_loop(navigation: NavigationConfig) -> tuple[ControlLoop, Bus, Virtual
     clock = VirtualClock()
     bus = Bus(clock)
     loaded = parse_config({"behaviours": BEHAVIOURS}, "<replay>")
-    return ControlLoop.from_config(navigation, loaded.behaviours, bus=bus, clock=clock), bus, clock
+    loop = ControlLoop.from_config(
+        navigation, loaded.behaviours, bus=bus, clock=clock, trigger=DEFAULT_CONTROL_TRIGGER
+    )
+    return loop, bus, clock
 
 
 async def test_replay_reproduces_the_recorded_arbiter_decisions(tmp_path: Path) -> None:

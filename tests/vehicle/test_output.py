@@ -88,19 +88,39 @@ async def drive(rig: Rig, seconds: float, **dofs: float) -> None:
         await rig.clock.advance(0.05)
 
 
-async def test_fixed_rate_from_the_gcs_id_with_commanded_values() -> None:
+async def test_each_command_leaves_at_once_from_the_gcs_id() -> None:
     async with fake_rig() as rig:
         await arm(rig)
-        _, task = start(rig)
+        # Keep-alive every 0.1 s: slower than the 20 Hz commands, so every frame is a command's.
+        stage, task = start(rig, rig.link.config.output.model_copy(update={"rate_hz": 10.0}))
         await rig.clock.advance(0.0)
         t0 = rig.clock.now()
+        first = stage.frames
         await drive(rig, 2.0, surge=0.5, yaw=-0.25)
-        # a 1 s window whose edges fall between frames (frames are 50 ms apart)
         window = [o for o in rig.fake.overrides if t0 + 0.525 <= o.stamp < t0 + 1.525]
-        assert len(window) == 20  # 20 Hz
+        assert len(window) == 20  # one frame per command
+        # Sent in the instant the command was published (commands are on the 50 ms grid).
+        assert all(abs(o.stamp - t0 - round((o.stamp - t0) / 0.05) * 0.05) < 1e-9 for o in window)
+        assert stage.command_frames == stage.frames - first == 40
         assert {o.source for o in window} == {(255, 191)}
         assert {o.channels for o in window} == {(1500, 1500, 1500, 1400, 1700, 1500, 1500, 1500)}
         assert rig.fake.servos()[0] == 1200 and rig.fake.ignored_overrides == 0
+        task.cancel()
+        await run_until(rig.clock, task.done)
+
+
+async def test_keep_alive_at_rate_hz_while_no_command_arrives() -> None:
+    async with fake_rig() as rig:
+        await arm(rig)
+        stage, task = start(rig)  # rate_hz 20, watchdog 0.3 s
+        await rig.clock.advance(0.0)
+        rig.bus.publish(Topics.FUSED, FusedCommand(rig.clock.now(), surge=0.5))
+        t0 = rig.clock.now()
+        await rig.clock.advance(2.0)
+        window = [o for o in rig.fake.overrides if t0 + 0.525 <= o.stamp < t0 + 1.525]
+        assert len(window) == 20  # 20 Hz keep-alive
+        assert {o.channels for o in window} == {NEUTRAL8}  # the command went stale at 0.3 s
+        assert stage.command_frames == 1 and stage.watchdog_trips == 1
         task.cancel()
         await run_until(rig.clock, task.done)
 
