@@ -31,6 +31,7 @@ __all__ = [
     "SafetyStatus",
     "SensorHealth",
     "SensorState",
+    "SimTruth",
     "SonarScan",
     "Topics",
     "VehicleStatus",
@@ -222,6 +223,25 @@ class SafetyStatus:
     counts: dict[str, int] = field(default_factory=dict)  # transitions to active per fault kind
 
 
+@dataclass(frozen=True, slots=True)
+class SimTruth:
+    """Simulator ground truth at one instant (sim only): recorded for evaluation, never control.
+
+    The emulated ArduSub sends it as DEBUG_VECT ``GT_WALL`` (and ``GT_NED`` with the same
+    ``time_usec``); a real ArduSub never does, so on a vehicle this topic stays silent.
+    ``sim_time_s`` is the simulator's ``time_usec`` in seconds since its boot; ``label`` 0 wall,
+    1 corner (the most forward sonar beam sees the next wall, as in ``rovapp dataset generate``);
+    ``followed_wall`` 1..4 (0 none); ``position_m`` tank-frame NED, ``nan`` without ``GT_NED``.
+    """
+
+    stamp: float
+    sim_time_s: float
+    label: int
+    followed_wall: int
+    wall_distance_m: float
+    position_m: tuple[float, float, float]
+
+
 class Topics:
     """The built-in topics. Plugins may declare their own ``Topic`` objects the same way."""
 
@@ -239,3 +259,5 @@ class Topics:
     TELEMETRY = Topic("vehicle.telemetry", MavlinkTelemetry)
     FAILSAFE = Topic("safety.events", FailsafeEvent)
     SAFETY = Topic("safety.status", SafetyStatus)
+    #: Sim only; nothing in the control path subscribes (``docs/dataset.md``).
+    GROUND_TRUTH = Topic("sim.truth", SimTruth)

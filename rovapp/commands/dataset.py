@@ -14,7 +14,9 @@ __all__ = ["register", "run_generate"]
 def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     """Add the ``dataset`` command."""
     parser = sub.add_parser(
-        "dataset", help="generate sonar data sets in the simulator", description=__doc__
+        "dataset",
+        help="sonar data sets: generate in the simulator, or extract from recordings",
+        description=__doc__,
     )
     actions = parser.add_subparsers(dest="action", metavar="ACTION", required=True)
     gen = actions.add_parser(

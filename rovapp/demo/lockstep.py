@@ -14,7 +14,7 @@ import random
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from rovapp.app import App
 from rovapp.bus import Bus
@@ -26,6 +26,9 @@ from rovapp.demo.trace import Trace, TraceSampler
 from rovapp.sensors.links import LINK_OPENER_SERVICE, datagram_opener
 from rovapp.sim.config import StartPose
 from rovapp.sim.runner import SimRunner
+
+if TYPE_CHECKING:
+    from rovapp.ops.recorder import Recorder
 
 __all__ = ["DemoResult", "random_start", "run_lockstep"]
 
@@ -57,6 +60,16 @@ def _uri(kind: str, host: str, port: int | None) -> str:
     return f"{kind}:{host}:{port}"
 
 
+def _recorder(loaded: LoadedConfig, bus: Bus, clock: VirtualClock) -> Recorder | None:
+    """The ``[ops.recording]`` recorder when enabled, as ``rovapp run`` would record (or None)."""
+    config = loaded.root.ops.recording
+    if not config.enabled:
+        return None
+    from rovapp.ops.recorder import Recorder, recording_directory  # noqa: PLC0415 - mcap if used
+
+    return Recorder(bus, clock, config, recording_directory(config.directory))
+
+
 async def run_lockstep(
     loaded: LoadedConfig,
     *,
@@ -64,6 +77,7 @@ async def run_lockstep(
     step_s: float = 1.0,
     on_step: Callable[[float, SimRunner, App], None] | None = None,
     stop: asyncio.Event | None = None,
+    keep_trace: bool = True,
 ) -> DemoResult:
     """Run the mission of ``loaded`` against the simulator of ``loaded.root.sim`` in lockstep.
 
@@ -74,6 +88,12 @@ async def run_lockstep(
             honoured in order; this only sets how often ``on_step`` runs).
         on_step: called after each advance — tests inject faults or stop requests here.
         stop: set it to stop the app as SIGTERM would (the default: a private event).
+        keep_trace: run the :class:`TraceSampler`. False for soaks: the trace grows with the
+            run and would hide the app's own memory use; the result's trace is then empty, and
+            so are the summary's figures computed from it (circuits, corners, RMSEs, accuracy).
+
+    With ``[ops.recording] enabled``, the bus is recorded to MCAP as under ``rovapp run``,
+    including the simulator's ground truth (``Topics.GROUND_TRUTH``) the vehicle link receives.
     """
     root = loaded.root
     clock = VirtualClock()
@@ -93,20 +113,30 @@ async def run_lockstep(
         LINK_OPENER_SERVICE: datagram_opener(ends),
     }
     bus = Bus(clock)
+    recorder = _recorder(loaded, bus, clock)  # before the parts: it records from the first message
     parts = build_parts(loaded, bus, clock, services)
     for service in parts.control:
         prepare = getattr(service, "prepare", None)
         if prepare is not None:
             await prepare()  # model loading off the virtual clock: a deterministic start
     app = App(loaded, parts, bus, clock)
-    sampler = TraceSampler(runner.sim, bus, clock)
+    sampler = TraceSampler(runner.sim, bus, clock) if keep_trace else None
     stop = stop if stop is not None else asyncio.Event()
     wall0 = time.perf_counter()
     status = 1
     async with asyncio.TaskGroup() as tg:
         sim_ready = asyncio.Event()
         sim_task = tg.create_task(runner.run(sim_ready), name="demo.sim")
-        sampler_task = tg.create_task(sampler.run(asyncio.Event()), name="demo.trace")
+        recorder_task = None
+        if recorder is not None:
+            recorder_ready = asyncio.Event()
+            recorder_task = tg.create_task(recorder.run(recorder_ready), name="demo.recorder")
+            await recorder_ready.wait()  # a directory made on a thread: no virtual time passes
+        sampler_task = (
+            tg.create_task(sampler.run(asyncio.Event()), name="demo.trace")
+            if sampler is not None
+            else None
+        )
         await clock.settle()
         app_task = tg.create_task(app.run(stop), name="demo.app")
         while not app_task.done():
@@ -123,13 +153,17 @@ async def run_lockstep(
             await clock.advance(min(step_s, tail_end - clock.now()))
             if on_step is not None:
                 on_step(clock.now(), runner, app)
-        sampler_task.cancel()
+        if sampler_task is not None:
+            sampler_task.cancel()
+        if recorder_task is not None:
+            recorder_task.cancel()  # finishes the segment on the way out (Recorder.run)
         runner.stop()
         await clock.advance(runner.frame_dt)
         await sim_task
     wall_s = time.perf_counter() - wall0
+    trace = sampler.trace if sampler is not None else Trace()
     summary = summarise(
-        sampler.trace,
+        trace,
         circuits_planned=root.mission.circuits_per_depth * len(root.mission.depths_m),
         collisions=runner.sim.state.collisions,
         sim_time_s=clock.now(),
@@ -140,4 +174,4 @@ async def run_lockstep(
     summary["direction"] = root.mission.direction
     summary["sim_seed"] = root.sim.seed
     summary["real_time_factor"] = round(clock.now() / wall_s, 1) if wall_s > 0 else math.inf
-    return DemoResult(summary, sampler.trace, status, app.exit_reason, runner, app)
+    return DemoResult(summary, trace, status, app.exit_reason, runner, app)

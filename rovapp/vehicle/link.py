@@ -8,13 +8,16 @@ them and closes the transport. The output stage runs *inside* the ``async with``
 shutdown its neutral frames and disarm still have a live reader to collect the ACK.
 
 Telemetry is decoded once and fanned out on the bus (``Topics.TELEMETRY``, ``Topics.ATTITUDE``,
-``Topics.VEHICLE``): one subscription per stream, however many consumers.
+``Topics.VEHICLE``): one subscription per stream, however many consumers. The simulator's
+ground truth (DEBUG_VECT ``GT_NED`` / ``GT_WALL``, sim only) becomes ``Topics.GROUND_TRUTH`` for
+recording; nothing in the control path subscribes to it.
 """
 
 from __future__ import annotations
 
 import asyncio
 import contextlib
+import math
 from collections import deque
 from collections.abc import Callable, Coroutine
 from types import TracebackType
@@ -24,8 +27,8 @@ import structlog
 
 from rovapp.bus import Bus
 from rovapp.clock import Clock
-from rovapp.messages import Attitude, MavlinkTelemetry, Topics, VehicleStatus
-from rovapp.safety.signing import enable_signing
+from rovapp.messages import Attitude, MavlinkTelemetry, SimTruth, Topics, VehicleStatus
+from rovapp.safety.signing import check_signing_mismatch, enable_signing
 from rovapp.vehicle.commands import LinkCommands
 from rovapp.vehicle.config import VehicleConfig
 from rovapp.vehicle.errors import CommandTimeoutError
@@ -112,10 +115,13 @@ class VehicleLink(LinkCommands):
         self._command_locks: dict[int, asyncio.Lock] = {}
         self._heartbeat_waiters: list[asyncio.Future[None]] = []
         self.statustext: deque[tuple[float, int, str]] = deque(maxlen=50)
+        self._gt_ned: tuple[int, tuple[float, float, float]] | None = None
         self._was_up = False
         self.link_losses = 0
         self.streams_requested = 0
         self.sent_frames = 0
+        #: Called with every autopilot message and its stamp (e.g. :func:`read_param`).
+        self.listeners: list[Callable[[Any, float], None]] = []
 
     # -- lifecycle ------------------------------------------------------------------------------
     name = "vehicle.link"
@@ -131,6 +137,7 @@ class VehicleLink(LinkCommands):
             try:
                 while not self.link_up:
                     await self._next_heartbeat(1.0)
+                    check_signing_mismatch(self.session, self.clock.now(), self.config)
                 if ready is not None:
                     ready.set()
                 await asyncio.Event().wait()  # until cancelled
@@ -326,8 +333,25 @@ class VehicleLink(LinkCommands):
             self.log.info("autopilot says", severity=int(msg.severity), text=str(msg.text))
         elif kind == "ATTITUDE":
             self.bus.publish(Topics.ATTITUDE, Attitude(now, msg.roll, msg.pitch, msg.yaw))
+        elif kind == "DEBUG_VECT":
+            self._ground_truth(msg, now)
         if kind in self._telemetry:
             self.bus.publish(Topics.TELEMETRY, MavlinkTelemetry(now, kind, numeric_fields(msg)))
+        for listener in list(self.listeners):
+            listener(msg, now)
+
+    def _ground_truth(self, msg: Any, now: float) -> None:
+        # The emulator sends GT_NED, then GT_WALL with the same time_usec: one SimTruth per
+        # pair (docs/simulator-endpoints.md). Only recorded: no behaviour or failsafe reads it.
+        name, usec = str(msg.name), int(msg.time_usec)
+        if name == "GT_NED":
+            self._gt_ned = (usec, (float(msg.x), float(msg.y), float(msg.z)))
+        elif name == "GT_WALL":
+            ned = self._gt_ned
+            nan = math.nan
+            position = ned[1] if ned is not None and ned[0] == usec else (nan, nan, nan)
+            truth = SimTruth(now, usec / 1e6, round(msg.y), round(msg.x), float(msg.z), position)
+            self.bus.publish(Topics.GROUND_TRUTH, truth)
 
     async def _heartbeat_loop(self) -> None:
         period = 1.0 / self.config.heartbeat_rate_hz
