@@ -30,9 +30,14 @@ __all__ = ["AutopilotSetup", "build_parts"]
 
 
 class AutopilotSetup:
-    """Sets the flight mode and arms once the autopilot is heard; ready after that.
+    """Checks the vehicle, sets the flight mode and arms once the autopilot is heard.
 
-    It then stays alive (idle) until cancelled, because a service that returns ends the run.
+    Before anything is commanded it reads ``RC_OVERRIDE_TIME`` (``[vehicle]
+    rc_override_time_check``: warn, or refuse to arm, when the vehicle would keep driving after
+    a link loss for longer than rovapp promises). It is ready after that, and then stays alive
+    (idle) until cancelled, because a service that returns ends the run. A command that gets no
+    answer while the autopilot signs and we do not becomes a
+    :class:`~rovapp.safety.signing.SigningMismatchError` saying so.
 
     Args:
         link: the vehicle link (``wait_heartbeat``, ``set_mode``, ``arm``).
@@ -46,14 +51,35 @@ class AutopilotSetup:
     def __init__(self, link: Any, mode: str | None, *, arm: bool, timeout_s: float) -> None:
         self.link, self.mode, self.arm, self.timeout_s = link, mode, arm, timeout_s
         self.log = get_logger("vehicle.setup")
+        #: RC_OVERRIDE_TIME as read from the vehicle (``None``: not read).
+        self.rc_override_time: float | None = None
 
     async def run(self, ready: asyncio.Event) -> None:
-        """Wait for the autopilot, set mode, arm, signal ready, then idle."""
+        """Wait for the autopilot, check it, set mode, arm, signal ready, then idle."""
+        from rovapp.safety.signing import (  # noqa: PLC0415 - pymavlink only with a vehicle
+            SigningMismatchError,
+            unsigned_hint,
+        )
+        from rovapp.vehicle.errors import CommandTimeoutError  # noqa: PLC0415
+        from rovapp.vehicle.params import check_rc_override_time  # noqa: PLC0415
+
         await self.link.wait_heartbeat(self.timeout_s)
-        if self.mode is not None:
-            await self.link.set_mode(self.mode)
-        if self.arm:
-            await self.link.arm()
+        try:
+            if hasattr(self.link, "listeners"):  # the pymavlink link: parameters readable
+                self.rc_override_time = await check_rc_override_time(self.link, self.log)
+            else:
+                self.log.warning("rc_override_time_unchecked", reason="backend reads no params")
+            if self.mode is not None:
+                await self.link.set_mode(self.mode)
+            if self.arm:
+                await self.link.arm()
+        except CommandTimeoutError as exc:
+            session = getattr(self.link, "session", None)
+            hint = unsigned_hint(session) if session is not None else ""
+            if hint:
+                self.log.error("signing_mismatch", error=str(exc), hint=hint)
+                raise SigningMismatchError(f"{exc}: {hint}") from exc
+            raise
         self.log.info("vehicle ready", mode=self.mode, armed=self.arm)
         ready.set()
         await asyncio.Event().wait()  # idle until the app cancels the vehicle stage

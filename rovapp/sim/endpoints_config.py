@@ -74,6 +74,13 @@ class EndpointsConfig(BaseModel):
         loop_rate_hz: highest rate of the simulator's frame (autopilot and device ticks); the
             frame is a whole number of physics steps, so it is at most the physics rate.
         autopilot: the emulated ArduSub's parameters.
+        signing_key_file: MAVLink 2 signing key of the emulated autopilot (same rules and
+            formats as ``[vehicle] signing_key_file``: owner-only, 32 raw bytes, 64 hex digits
+            or a passphrase). Empty: no signing. Set, the autopilot signs what it sends and
+            ignores unsigned, wrongly signed and replayed input, as ArduSub does.
+        signing_unsigned_tcp: treat the TCP port as ArduPilot's channel 0 (SITL's SERIAL0,
+            USB on a flight controller), where ArduPilot accepts unsigned frames even with
+            signing on. Off by default: every link must sign.
     """
 
     model_config = ConfigDict(frozen=True, extra="forbid")
@@ -90,3 +97,5 @@ class EndpointsConfig(BaseModel):
     peer_timeout: float = Field(10.0, gt=0.0)
     loop_rate_hz: float = Field(200.0, gt=0.0, le=2000.0)
     autopilot: AutopilotSettings = AutopilotSettings()
+    signing_key_file: str = ""
+    signing_unsigned_tcp: bool = False

@@ -10,16 +10,18 @@ attached transports (UDP/TCP servers and :class:`MemoryDatagramPair` pipes).
 from __future__ import annotations
 
 import asyncio
-import collections
 import contextlib
 import math
 import time
+from array import array
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Final, Literal
 
 from rovapp.clock import Clock, VirtualClock
+from rovapp.safety.signing import load_signing_key, signing_timestamp
 from rovapp.sim.autopilot import ArduSubEmulator
+from rovapp.sim.autopilot.signing import AutopilotSigning
 from rovapp.sim.config import SimConfig
 from rovapp.sim.endpoints_config import EndpointsConfig
 from rovapp.sim.engine import Simulation
@@ -31,6 +33,7 @@ from rovapp.sim.transports import (
     MemoryDatagramPair,
     TcpCoreServer,
     UdpCoreServer,
+    _TcpConnection,
 )
 
 __all__ = ["EndpointName", "FrameStats", "SimRunner"]
@@ -101,6 +104,7 @@ class SimRunner:
             ground_pressure_pa=config.tank.atmospheric_pressure_pa,
             boot_time=clock.now(),
             rc_receiver=rc_receiver,
+            signing=_signing(ep, clock.now()),
         )
         self.ping1d = Ping1DDevice(self.sim, seed=config.seed)
         self.ping360 = Ping360Device(self.sim, speed_of_sound=1500.0)
@@ -125,8 +129,8 @@ class SimRunner:
         self._frames = 0
         self._steps = 0
         self._overruns = 0
-        self._lateness: collections.deque[float] = collections.deque(maxlen=_LATENESS_SAMPLES)
-        self._busy: collections.deque[float] = collections.deque(maxlen=_LATENESS_SAMPLES)
+        self._lateness = _Ring(_LATENESS_SAMPLES)
+        self._busy = _Ring(_LATENESS_SAMPLES)
 
     # -- wiring --------------------------------------------------------------------------
 
@@ -154,7 +158,7 @@ class SimRunner:
     def stats(self) -> FrameStats:
         """Frame counters and the recent wake-up lateness samples."""
         return FrameStats(
-            self._frames, self._steps, self._overruns, tuple(self._lateness), tuple(self._busy)
+            self._frames, self._steps, self._overruns, self._lateness.values(), self._busy.values()
         )
 
     def stop(self) -> None:
@@ -284,6 +288,53 @@ class _SendTo:
         # the app closed its end: datagrams are lost, as on a closed socket
         with contextlib.suppress(ConnectionError):
             self._end.send_nowait(data)
+
+
+def _signing(ep: EndpointsConfig, boot_time: float) -> AutopilotSigning | None:
+    """The emulated autopilot's signing from ``[sim.endpoints] signing_key_file`` (or none).
+
+    Raises:
+        SigningKeyError: the key file is missing, not owner-only or malformed.
+    """
+    if not ep.signing_key_file:
+        return None
+    key = load_signing_key(ep.signing_key_file)  # the same owner-only rule as rovapp run
+    trusted = _is_tcp if ep.signing_unsigned_tcp else None
+    # Wall-clock start, like a vehicle whose clock is set: the app's session starts from the
+    # wall clock too, and a new stream may begin at most one minute behind the other side.
+    return AutopilotSigning(
+        key, timestamp=signing_timestamp(), boot_time=boot_time, trusted_links=trusted
+    )
+
+
+def _is_tcp(link: object) -> bool:
+    return isinstance(link, _TcpConnection)
+
+
+class _Ring:
+    """The latest ``size`` floats, in chronological order, in memory allocated once.
+
+    A ``deque(maxlen=...)`` of floats holds a 24-byte object per sample: at 100 frames/s two of
+    them grew the process by ~12 MiB over the first 33 minutes of every run (the soak's
+    "growth after warm-up"); here a sample is 8 bytes of an array allocated up front.
+    """
+
+    __slots__ = ("_data", "_n")
+
+    def __init__(self, size: int) -> None:
+        self._data = array("d", bytes(8 * size))
+        self._n = 0
+
+    def append(self, value: float) -> None:
+        self._data[self._n % len(self._data)] = value
+        self._n += 1
+
+    def values(self) -> tuple[float, ...]:
+        size = len(self._data)
+        if self._n <= size:
+            return tuple(self._data[: self._n])
+        split = self._n % size
+        return tuple(self._data[split:]) + tuple(self._data[:split])
 
 
 def _factory(server: UdpCoreServer) -> Callable[[], UdpCoreServer]:

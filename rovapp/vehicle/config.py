@@ -165,6 +165,18 @@ class VehicleConfig(StrictModel):
     signing_accept_unsigned: bool = Field(
         False, description="also accept unsigned frames from the autopilot (migration only)"
     )
+    rc_override_time_max_s: float = Field(
+        0.5,
+        gt=0.0,
+        le=60.0,
+        description="longest RC_OVERRIDE_TIME accepted: how long ArduSub keeps driving on our"
+        " last override once nothing we send arrives (the 'link killed' promise)",
+    )
+    rc_override_time_check: Literal["warn", "refuse", "off"] = Field(
+        "warn",
+        description="before arming, read RC_OVERRIDE_TIME: warn (structured log) or refuse to"
+        " arm when it is above rc_override_time_max_s, negative, 0 or unreadable",
+    )
     output: OutputConfig = OutputConfig()
     direct_thrusters: bool = Field(
         False, description="drive each thruster with DO_MOTOR_TEST instead of RC override"

@@ -16,6 +16,13 @@ from typing import Any
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
+from rovapp.safety.signing import (
+    ARDUPILOT_UNSIGNED_OK,
+    SigningCounters,
+    VerifyingMAVLink,
+    make_signing,
+)
+
 __all__ = [
     "ARDUSUB_MODES",
     "MAV_RESULT_NAMES",
@@ -154,6 +161,10 @@ class MavlinkSession:
         self.bad_frames = 0
         self.received = 0
         self.foreign = 0  # frames from other systems/components (a GCS, BlueOS services)
+        #: Signature outcomes once signing is enabled (``None``: unsigned session).
+        self.signing: SigningCounters | None = None
+        #: When the first frame failed the signature check (``None``: none did).
+        self.first_rejected_at: float | None = None
 
     # -- signing --------------------------------------------------------------------------------
     def enable_signing(
@@ -161,25 +172,41 @@ class MavlinkSession:
     ) -> None:
         """Sign every frame we send and reject unsigned or badly signed frames we receive.
 
-        pymavlink hands a rejected frame back as ``BAD_DATA``: it is counted in
-        :attr:`bad_frames` and never reaches the link state.
+        Sending and receiving share one signing state, so the timestamp we sign with follows
+        the newest one accepted, as the MAVLink C library does. A rejected frame comes back
+        from pymavlink as ``BAD_DATA``: it is counted in :attr:`bad_frames` (and by reason in
+        :attr:`signing`) and never reaches the link state. Unsigned RADIO_STATUS/RADIO are
+        accepted as ArduPilot does (they are counted in :attr:`foreign`: not from the autopilot).
 
         Args:
             key: the 32-byte secret shared with the autopilot.
             link_id: our link id in the signature.
             timestamp: the starting signing timestamp (10 µs units since 2015-01-01 UTC).
             accept_unsigned: also accept unsigned frames (while the autopilot is migrated).
+
+        Raises:
+            ValueError: the key is not 32 bytes.
         """
-        if len(key) != 32:
-            raise ValueError(f"MAVLink signing key must be 32 bytes, got {len(key)}")
-        for mav in (self._tx, self._rx):
-            mav.signing.secret_key = key
-            mav.signing.link_id = link_id
-            mav.signing.timestamp = timestamp
-            mav.signing.sign_outgoing = mav is self._tx
-            mav.signing.allow_unsigned_callback = (
-                (lambda _mav, _msgid: True) if accept_unsigned else None
-            )
+        state = make_signing(key, link_id=link_id, timestamp=timestamp, sign_outgoing=True)
+        self.signing = SigningCounters()
+        self._tx.signing = state
+        self._rx = VerifyingMAVLink(
+            self.source_system,
+            self.source_component,
+            signing=state,
+            counters=self.signing,
+            accept_unsigned=None if accept_unsigned else ARDUPILOT_UNSIGNED_OK,
+        )
+
+    @property
+    def signs(self) -> bool:
+        """True once :meth:`enable_signing` was called."""
+        return self.signing is not None
+
+    @property
+    def signed_frames_seen(self) -> int:
+        """Signed frames received (checked or not): the autopilot signs if this grows."""
+        return int(self._rx.signing.sig_count)
 
     # -- receiving ------------------------------------------------------------------------------
     def receive(self, data: bytes, now: float) -> list[Any]:
@@ -196,6 +223,8 @@ class MavlinkSession:
             kind = msg.get_type()
             if kind == "BAD_DATA":
                 self.bad_frames += 1
+                if self.first_rejected_at is None and self.signing and self.signing.rejected:
+                    self.first_rejected_at = now
                 continue
             self.received += 1
             if (
@@ -313,6 +342,19 @@ class MavlinkSession:
                 float(mavlink.MOTOR_TEST_ORDER_BOARD),
             ),
         )
+
+    def param_request_read(self, name: str) -> bytes:
+        """PARAM_REQUEST_READ of parameter ``name`` (by name: index -1).
+
+        Raises:
+            ValueError: the name is empty, longer than 16 characters or not ASCII.
+        """
+        if not name or len(name) > 16 or not name.isascii():
+            raise ValueError(f"parameter names are 1..16 ASCII characters, got {name!r}")
+        msg = self._tx.param_request_read_encode(
+            self.target_system, self.target_component, name.encode("ascii"), -1
+        )
+        return bytes(msg.pack(self._tx))
 
     def manual_control(self, x: int, y: int, z: int, r: int) -> bytes:
         """MANUAL_CONTROL to the autopilot (ArduSub: z 0..1000 with 500 neutral)."""

@@ -22,6 +22,7 @@ from rovapp.sim.autopilot.mixer import mix, servo_outputs
 from rovapp.sim.autopilot.params import ParamTable
 from rovapp.sim.autopilot.plant import Plant
 from rovapp.sim.autopilot.rc import NEUTRAL, RcInput, manual_control_to_channels
+from rovapp.sim.autopilot.signing import AutopilotSigning
 from rovapp.sim.autopilot.streams import StreamScheduler
 from rovapp.sim.autopilot.telemetry import TelemetryContext, build, truth_label
 from rovapp.sim.endpoints_config import AutopilotSettings
@@ -52,6 +53,8 @@ class ArduSubEmulator:
         boot_time: clock time of power-on; ``time_boot_ms`` counts from here.
         rc_receiver: a simulated RC receiver feeds neutral sticks, so the pilot-input failsafe
             never fires (SITL's default ``SIM_RC_FAIL=0``). A BlueROV2 has none: default False.
+        signing: MAVLink 2 signing (:mod:`rovapp.sim.autopilot.signing`): sign what we send,
+            drop unsigned, wrongly signed and replayed input. ``None``: unsigned, accept all.
     """
 
     def __init__(
@@ -62,6 +65,7 @@ class ArduSubEmulator:
         ground_pressure_pa: float = 101325.0,
         boot_time: float = 0.0,
         rc_receiver: bool = False,
+        signing: AutopilotSigning | None = None,
     ) -> None:
         self.settings = s = settings or AutopilotSettings()
         self._plant = plant
@@ -69,6 +73,9 @@ class ArduSubEmulator:
         self._boot = boot_time
         self.params = ParamTable(s, rc_receiver=rc_receiver)
         self._mav = M.MAVLink(None, s.sysid, s.compid)
+        self.signing = signing
+        if signing is not None:
+            signing.sign_with(self._mav)
         self._parsers: dict[Hashable, Any] = {}
         self._out: list[bytes] = []
         self.rc = RcInput(s.rc_override_time)
@@ -101,8 +108,11 @@ class ArduSubEmulator:
         """Handle the raw MAVLink bytes a client on ``link`` sent at ``now``."""
         parser = self._parsers.get(link)
         if parser is None:
-            parser = M.MAVLink(None, self.settings.sysid, self.settings.compid)
-            parser.robust_parsing = True
+            if self.signing is not None:
+                parser = self.signing.parser(link, self.settings.sysid, self.settings.compid)
+            else:
+                parser = M.MAVLink(None, self.settings.sysid, self.settings.compid)
+                parser.robust_parsing = True
             self._parsers[link] = parser
         for msg in parser.parse_buffer(data) or ():
             self._handle(msg, now)
@@ -235,6 +245,8 @@ class ArduSubEmulator:
         """Advance the autopilot to ``now``: sensors, failsafes, modes, mix, telemetry."""
         dt = 0.0 if self._last_tick is None else max(0.0, now - self._last_tick)
         self._last_tick = now
+        if self.signing is not None:
+            self.signing.tick(now)
         self._sample(now)
         self._failsafes(now)
         chans = self.channels(now)
