@@ -7,11 +7,12 @@ import asyncio
 import pytest
 
 from rovapp.arbiter import Arbiter
-from rovapp.bus import Bus
+from rovapp.bus import BoundedQueue, Bus, Topic
 from rovapp.clock import VirtualClock
 from rovapp.config import parse_config
 from rovapp.control import ControlLoop, NavigationConfig
 from rovapp.messages import (
+    ArbiterDebug,
     BehaviourCommand,
     DepthReading,
     Dof,
@@ -195,3 +196,39 @@ async def test_stale_sensors_bring_every_command_to_neutral() -> None:
     assert (last.surge, last.sway, last.heave, last.yaw) == (0.0, 0.0, 0.0, 0.0)
     task.cancel()
     await asyncio.gather(task, return_exceptions=True)
+
+
+async def test_a_reading_starts_a_cycle_at_once_and_silence_one_per_period() -> None:
+    clock = VirtualClock()
+    bus = Bus(clock)
+    loaded = parse_config({"behaviours": ALL}, "<test>")
+    nav = NavigationConfig(mission=MissionConfig(acquire=False))
+    loop = ControlLoop.from_config(
+        nav, loaded.behaviours, bus=bus, clock=clock, trigger=("sensors.*",)
+    )
+    debug = bus.queue(Topics.ARBITER_DEBUG, "test", maxsize=1000)
+    await loop.prepare()
+    task = asyncio.create_task(loop.run(asyncio.Event()), name="test.control")
+    await clock.settle()
+    assert [d.stamp for d in _drain(debug)] == [0.0]  # the first cycle
+    await clock.advance(0.013)
+    feed(bus, clock.now())  # four readings in one instant: one cycle, at that instant
+    await clock.settle()
+    assert [d.stamp for d in _drain(debug)] == [0.013]
+    assert loop.triggered_cycles == 1
+    await clock.advance(0.2)  # silence: a cycle one period after the last, and so on
+    stamps = [round(d.stamp, 6) for d in _drain(debug)]
+    assert stamps == [0.063, 0.113, 0.163, 0.213]
+    bus.publish(Topic("other.topic", HeadingReading), HeadingReading(clock.now(), 1.0, "t"))
+    await clock.settle()
+    assert _drain(debug) == []  # not a trigger topic
+    assert loop.cycles == 6 and loop.triggered_cycles == 1
+    task.cancel()
+    await asyncio.gather(task, return_exceptions=True)
+
+
+def _drain(queue: BoundedQueue[ArbiterDebug]) -> list[ArbiterDebug]:
+    out = []
+    while (item := queue.poll()) is not None:
+        out.append(item)
+    return out
