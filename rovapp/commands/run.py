@@ -47,7 +47,13 @@ async def _serve(loaded: object) -> int:
     bus = Bus(clock)
     # The ops layer (systemd notify + watchdog, status socket, recorder, live view) wraps the app;
     # the control loop gets the watchdog as its `heartbeat` service.
-    ops = build_ops(loaded.root.ops, bus, clock)
+    from rovapp.mission import MISSION_STATUS, VEHICLE_REQUEST
+
+    # The mission's topics live in rovapp.mission, not rovapp.messages.Topics: name them so
+    # `rovapp status` shows mission progress and the recorder can record both.
+    ops = build_ops(
+        loaded.root.ops, bus, clock, extra_topics=(VEHICLE_REQUEST,), mission_topic=MISSION_STATUS
+    )
     parts = build_parts(loaded, bus, clock, {"heartbeat": ops.watchdog})
     app = App(loaded, parts, bus, clock)
     stop = asyncio.Event()

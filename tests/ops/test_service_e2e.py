@@ -17,6 +17,7 @@ from pathlib import Path
 import pytest
 
 from rovapp.commands.status import query_status
+from rovapp.mission import Phase
 
 pytestmark = pytest.mark.slow
 
@@ -86,7 +87,11 @@ def test_run_against_sim_notifies_and_answers_status(tmp_path: Path, notify: soc
         assert start[0] == {"STATUS": "starting"}
         assert start[-1] == {"READY": "1", "STATUS": "running"}
 
+        _receive_until(notify, "WATCHDOG")  # sent after a completed control cycle
         answer = query_status(tmp_path / "run" / "status.sock")
+        # Mission progress, as `rovapp status` promises (published by every cycle).
+        assert answer["mission"]["circuits_planned"] == 4
+        assert answer["mission"]["phase"] in {p.value for p in Phase}
         ping = answer["sensors"]["ping1d"]
         assert ping["state"] in {"ok", "degraded"} and ping["report_age_s"] >= 0
         assert answer["topics"]["sensors.ping1d"]["count"] > 0
