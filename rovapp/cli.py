@@ -58,6 +58,10 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+#: Import names of optional dependencies → the extra that installs them.
+OPTIONAL_MODULES = {"sklearn": "train", "matplotlib": "train", "pyit2fls": "train"}
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``rovapp`` console script; returns the exit status."""
     parser = build_parser()
@@ -71,6 +75,17 @@ def main(argv: Sequence[str] | None = None) -> int:
     except RovappError as exc:
         print(f"rovapp: error: {exc}", file=sys.stderr)
         return exc.exit_code
+    except ModuleNotFoundError as exc:
+        extra = OPTIONAL_MODULES.get((exc.name or "").partition(".")[0])
+        if extra is None:
+            raise
+        # Training, reports and figures are desk work: the vehicle's install leaves them out.
+        print(
+            f"rovapp: error: {args.command} needs {exc.name!r}, which is not installed: "
+            f"pip install 'rovapp[{extra}]'",
+            file=sys.stderr,
+        )
+        return 2
     except KeyboardInterrupt:
         return 130
     return status

@@ -2,11 +2,14 @@ from __future__ import annotations
 
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
 from rovapp import __version__
 from rovapp.cli import COMMANDS, build_parser, main
+
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def test_version_via_module() -> None:
@@ -43,3 +46,24 @@ def test_missing_config_file_exits_2(capsys: pytest.CaptureFixture[str]) -> None
     err = capsys.readouterr().err
     assert "does-not-exist.toml: file not found" in err
     assert "Traceback" not in err
+
+
+def test_a_missing_desk_dependency_is_named_with_the_extra_that_installs_it() -> None:
+    # A fresh interpreter in which scikit-learn cannot be imported (as on the vehicle's install).
+    code = (
+        "import sys; sys.modules['sklearn'] = None\n"
+        "from rovapp.cli import main\n"
+        "args = ['train', '--data', 'data/sonar_788.csv', '--model', 'elm', '--out', 'x.json']\n"
+        "sys.exit(main(args))\n"
+    )
+    done = subprocess.run(
+        [sys.executable, "-c", code],
+        check=False,
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        timeout=120,
+    )
+    assert done.returncode == 2
+    assert "Traceback" not in done.stderr
+    assert "pip install 'rovapp[train]'" in done.stderr and "sklearn" in done.stderr
