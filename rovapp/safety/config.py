@@ -18,7 +18,7 @@ from __future__ import annotations
 
 from enum import StrEnum
 
-from pydantic import Field
+from pydantic import Field, model_validator
 
 from rovapp.models import StrictModel
 
@@ -30,6 +30,7 @@ __all__ = [
     "SafetyConfig",
     "SensorWatchConfig",
     "SensorsWatchConfig",
+    "ThrusterWatchConfig",
 ]
 
 
@@ -64,6 +65,9 @@ class ReactionsConfig(StrictModel):
     # A hold that does not end by itself (held at neutral the vehicle may never move away from
     # what caused it; the soak found one at a wall) aborts after hold_max_s.
     hold_timeout: FaultRule = FaultRule(reaction=Reaction.ABORT, max_reaction_s=0.5)
+    # A dead thruster does not heal. Disarmed, the buoyant vehicle floats up level; an active
+    # climb on one vertical thruster rolls it hard (nothing cancels that thruster's moment).
+    thruster_fault: FaultRule = FaultRule(reaction=Reaction.DISARM, max_reaction_s=0.5)
 
 
 class SensorWatchConfig(StrictModel):
@@ -132,6 +136,66 @@ class SensorsWatchConfig(StrictModel):
     depth: DepthWatchConfig = DepthWatchConfig()
 
 
+class ThrusterWatchConfig(StrictModel):
+    """``[safety.thrusters]``: the dead-thruster detector (:mod:`rovapp.safety.thrusters`).
+
+    It needs ``SERVO_OUTPUT_RAW`` and ``ATTITUDE`` in ``[vehicle] telemetry`` (the defaults).
+    The yaw model is the healthy vehicle's steady turn rate, ``yaw_rate_gain_deg_s ·
+    sqrt(|yaw effort| − yaw_dead_band)`` (thrust past the dead band against quadratic drag);
+    the defaults are fitted to turns of fault-free simulator missions: measure
+    them on the vehicle.
+    """
+
+    enabled: bool = Field(True, description="run the detector")
+    effort_max_age_s: float = Field(
+        0.5, gt=0, le=5, description="a SERVO_OUTPUT_RAW older than this is not the effort now"
+    )
+    roll_limit_deg: float = Field(
+        2.5, gt=0, le=45, description="vertical test: a roll beyond this (healthy: < 0.3)"
+    )
+    roll_effort_min: float = Field(
+        0.04, gt=0, le=1, description="... while the autopilot's roll effort opposes it by this"
+    )
+    roll_hold_s: float = Field(2.0, gt=0, le=60, description="... for this long (leaky count)")
+    yaw_effort_min: float = Field(
+        0.10, gt=0, le=1, description="horizontal test: turn samples from this yaw effort ..."
+    )
+    yaw_effort_max: float = Field(0.3, gt=0, le=1, description="... up to this one")
+    yaw_cross_max: float = Field(
+        0.035, ge=0, le=1, description="... with forward and lateral effort at most this"
+    )
+    yaw_steady_deg_s: float = Field(
+        4.0, gt=0, le=90, description="... and a yaw rate that changed less than this in 0.3 s"
+    )
+    yaw_rate_gain_deg_s: float = Field(
+        207.0, gt=0, le=5000, description="healthy steady turn rate per sqrt(effort) past ..."
+    )
+    yaw_dead_band: float = Field(
+        0.086, ge=0, lt=1, description="... this dead band (of yaw effort)"
+    )
+    yaw_authority_min: float = Field(
+        0.92,
+        gt=0,
+        le=1,
+        description="median measured/expected turn rate below this: a horizontal thruster lost"
+        " (simulator, median of 3: healthy 0.96-1.19, one lost 0.83-0.94; sqrt(3/4) = 0.87)",
+    )
+    yaw_samples: int = Field(3, ge=1, le=100, description="median over this many turn samples")
+    yaw_window_s: float = Field(
+        60.0, gt=0, le=3600, description="turn samples older than this are forgotten"
+    )
+
+    @model_validator(mode="after")
+    def _yaw_band(self) -> ThrusterWatchConfig:
+        if not self.yaw_dead_band < self.yaw_effort_min < self.yaw_effort_max:
+            msg = (
+                f"need yaw_dead_band < yaw_effort_min < yaw_effort_max, got {self.yaw_dead_band}"
+                f" / {self.yaw_effort_min} / {self.yaw_effort_max}"
+            )
+            raise ValueError(msg)
+        return self
+
+
 class SafetyConfig(StrictModel):
     """``[safety]``: the failsafe supervisor (``rovapp.safety``)."""
 
@@ -163,4 +227,5 @@ class SafetyConfig(StrictModel):
         True, description="a flight mode other than [app] flight_mode counts as an autopilot reset"
     )
     sensors: SensorsWatchConfig = SensorsWatchConfig()
+    thrusters: ThrusterWatchConfig = ThrusterWatchConfig()
     reactions: ReactionsConfig = ReactionsConfig()

@@ -3,7 +3,8 @@
 It runs in the app's control stage (started once every driver is ready) at ``rate_hz``. Each
 cycle it judges the four sensor topics (:class:`~rovapp.safety.watch.SensorWatch`), the
 autopilot link and HEARTBEAT (link lost, reboot: disarmed or mode changed behind our back),
-SYS_STATUS (leak), depth (limit) and the sonar (wall too close), then sets the reaction:
+SYS_STATUS (leak), depth (limit), the sonar (wall too close) and the thrusters (a dead one, from
+SERVO_OUTPUT_RAW against ATTITUDE: :mod:`~rovapp.safety.thrusters`), then sets the reaction:
 
 * the output gate (:class:`~rovapp.safety.gate.SafetyGate`: pass / neutral / surface) — reaches
   the autopilot on the output stage's next frame;
@@ -29,6 +30,7 @@ from rovapp.logs import get_logger
 from rovapp.messages import FailsafeEvent, SafetyStatus, SensorHealth, Topics
 from rovapp.safety.config import FaultRule, Reaction, SafetyConfig
 from rovapp.safety.gate import GateMode, SafetyGate
+from rovapp.safety.thrusters import ThrusterWatch
 from rovapp.safety.watch import SensorWatch, leak_reported
 from rovapp.vehicle.session import AutopilotState
 
@@ -161,6 +163,7 @@ class SafetySupervisor:
         self.events: deque[FailsafeEvent] = deque(maxlen=_EVENTS_KEPT)
         self.latched: Reaction = Reaction.NONE
         self.watches: dict[str, SensorWatch] = {}
+        self.thrusters: ThrusterWatch | None = None
         self._subs: list[tuple[str, BoundedQueue[Any]]] = []
         self._seen_link = False
         self._seen_armed = False
@@ -207,6 +210,8 @@ class SafetySupervisor:
             ("health", self.bus.queue(Topics.HEALTH, "safety", 256)),
         ]
         self._rejected: dict[str, int] = {}
+        t = self.config.thrusters
+        self.thrusters = ThrusterWatch(t) if t.enabled else None
 
     # -- one cycle ----------------------------------------------------------------------------
     def check(self, now: float) -> None:
@@ -246,6 +251,10 @@ class SafetySupervisor:
                 if name == "telemetry":
                     if msg.name == "SYS_STATUS":
                         self._leak = leak_reported(msg.fields)
+                    elif self.thrusters is not None and msg.name == "ATTITUDE":
+                        self.thrusters.offer_attitude(msg.fields, msg.stamp)
+                    elif self.thrusters is not None and msg.name == "SERVO_OUTPUT_RAW":
+                        self.thrusters.offer_servo(msg.fields, msg.stamp)
                     continue
                 if name == "health":
                     self._health(msg)
@@ -308,6 +317,9 @@ class SafetySupervisor:
         c, r = self.config, self.config.reactions
         if self._leak:
             found[("leak", "autopilot")] = (r.leak, "SYS_STATUS reports a leak")
+        dead = self.thrusters.fault() if self.thrusters is not None else None
+        if dead is not None:
+            found[("thruster_fault", dead[0])] = (r.thruster_fault, dead[1])
         depth = self.bus.last(Topics.DEPTH)
         if depth is not None and depth.depth_m > c.max_depth_m:
             found[("depth_limit", "depth")] = (r.depth_limit, f"{depth.depth_m:.2f} m")

@@ -3,20 +3,33 @@
 Shared by ``tests/faults`` (one scenario per test) and ``bench/failsafe_table.py`` (all of them,
 writing ``docs/failsafes.md``). Each scenario runs the full app against the simulator in
 lockstep (:func:`rovapp.demo.lockstep.run_lockstep`), injects its faults on the sim side
-(:mod:`rovapp.sim.faults`) and samples what the **simulated autopilot received** every
+(:mod:`rovapp.sim.faults`) — or, for *wall too close*, a bad wall-distance reference that drives
+the vehicle at the wall — and samples what the **simulated autopilot received** every
 :data:`STEP_S`: its RC channels, armed state and mode. The reaction time is measured from the
-fault's onset to the first sample showing the expected reaction.
+fault's onset (for the wall: the first sample where the simulator's true sonar-to-wall distance
+is below ``[safety] min_wall_distance_m``) to the first sample showing the expected reaction.
+
+``python -m rovapp.sim.fault_scenarios --false-alarms 0-9`` runs whole fault-free missions
+(seeded starts) and counts the failsafe events they raise, per kind (the thruster detector's
+false-alarm figure).
 """
 
 from __future__ import annotations
 
+import argparse
+import asyncio
+import math
+import tomllib
+from collections import Counter
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any, Literal
 
 from rovapp.config import parse_config
 from rovapp.demo import variants
 from rovapp.demo.lockstep import run_lockstep
+from rovapp.logs import configure_logging
 from rovapp.safety.supervisor import SafetySupervisor
 from rovapp.sim.faults import Fault, FaultInjector
 
@@ -27,7 +40,9 @@ __all__ = [
     "Sample",
     "Scenario",
     "ScenarioResult",
+    "false_alarm_run",
     "format_table",
+    "main",
     "run_scenario",
     "scenario",
 ]
@@ -51,6 +66,7 @@ class Sample:
     channels: tuple[int, ...]
     armed: bool
     mode: int
+    wall_m: float = math.nan  # simulator truth: sonar to the followed wall
 
 
 @dataclass(frozen=True)
@@ -66,6 +82,8 @@ class Scenario:
         overrides: dotted config overrides (``variants.apply``) for this scenario.
         run_s: simulated time to run.
         fault: the failsafe event kind the supervisor must log (``None``: must log nothing).
+        closer_than_m: no injected fault: the onset is the first sample where the true
+            sonar-to-wall distance is below this (the ``wall_too_close`` scenario).
     """
 
     name: str
@@ -76,6 +94,7 @@ class Scenario:
     fault: str | None
     overrides: Mapping[str, Any] = field(default_factory=dict)
     run_s: float = ONSET_S + 15.0
+    closer_than_m: float | None = None
 
 
 @dataclass
@@ -113,8 +132,11 @@ def _surfacing(s: Sample) -> bool:
     return s.channels[2] > NEUTRAL and s.channels[4] == NEUTRAL and s.channels[5] == NEUTRAL
 
 
+_LATCHES = ("abort", "surface", "disarm")
+
+
 def _latched(events: Sequence[Any]) -> bool:
-    return any(e.active and e.reaction in ("abort", "surface", "disarm") for e in events)
+    return any(e.active and e.reaction in _LATCHES for e in events)
 
 
 def _first(samples: Sequence[Sample], t0: float, ok: Callable[[Sample], bool]) -> float | None:
@@ -127,8 +149,15 @@ def _first(samples: Sequence[Sample], t0: float, ok: Callable[[Sample], bool]) -
 def _check(
     sc: Scenario, samples: Sequence[Sample], events: Sequence[Any]
 ) -> tuple[float | None, bool, str]:
-    onset = min(f.start_s for f in sc.faults)
-    end = max(f.end_s for f in sc.faults)
+    if sc.closer_than_m is not None:
+        limit = sc.closer_than_m
+        close = [s.t for s in samples if s.wall_m < limit]
+        if not close:
+            return None, False, f"the vehicle never came closer than {limit} m to a wall"
+        onset, end = close[0], math.inf
+    else:
+        onset = min(f.start_s for f in sc.faults)
+        end = max(f.end_s for f in sc.faults)
     kinds = {e.fault for e in events if e.active}
     before = [s for s in samples if onset - 5.0 <= s.t < onset]
     if not any(not _neutral(s) for s in before):
@@ -163,7 +192,9 @@ def _check(
     t = _first(samples, onset, _neutral)
     if t is None or t > sc.bound_s:
         return t, False, "no neutral in time"
-    held = [s for s in samples if onset + t <= s.t < min(end, sc.run_s) - STEP_S]
+    # A hold that ends in an abort (hold_timeout) hands over to the mission's surfacing.
+    latched_at = min((e.stamp for e in events if e.active and e.reaction in _LATCHES), default=end)
+    held = [s for s in samples if onset + t <= s.t < min(end, latched_at, sc.run_s) - STEP_S]
     if not all(_neutral(s) for s in held):
         return t, False, "not neutral for the whole fault"
     if sc.expect == "hold_resume":
@@ -184,7 +215,8 @@ async def run_scenario(sc: Scenario, data: Mapping[str, Any]) -> ScenarioResult:
     def on_step(now: float, runner: Any, app: Any) -> None:
         injector.step(now, runner, app)
         ap = runner.autopilot
-        samples.append(Sample(now, tuple(ap.channels(now)), bool(ap.armed), int(ap.mode)))
+        wall = runner.sim.truth().wall_distance_m if sc.closer_than_m is not None else math.nan
+        samples.append(Sample(now, tuple(ap.channels(now)), bool(ap.armed), int(ap.mode), wall))
 
     result = await run_lockstep(loaded, max_sim_s=sc.run_s, step_s=STEP_S, on_step=on_step)
     supervisor = next(s for s in result.app.parts.control if isinstance(s, SafetySupervisor))
@@ -212,6 +244,15 @@ def _sensor(name: str, kind: str, duration: float, what: str, **kw: Any) -> Scen
 _STALE = {"ping1d": 2.0, "sonar": 2.0, "heading": 1.0, "depth": 1.0}  # [safety.sensors.*]
 _REACT = 0.5  # [safety.reactions.*] max_reaction_s
 _LOST = 10.0  # [safety] sensor_lost_s
+# [safety.thrusters]: the roll builds in about 1 s, then roll_hold_s; + ATTITUDE period.
+_ROLL_BOUND = 1.0 + 2.0 + 0.1 + _REACT
+# A dead horizontal shows only in turns: the mission's next turn (corner or scan) plus
+# yaw_samples turn samples at the SERVO_OUTPUT_RAW rate (5 Hz).
+_TURN_BOUND = 30.0
+_WALL_M = 0.45  # the wall scenario's [safety] min_wall_distance_m
+_WALL_HOLD = 1.0  # ... and wall_hold_s
+# wall_hold_s, one sonar sector sweep (about 1 s) and the reaction.
+_WALL_BOUND = _WALL_HOLD + 1.0 + _REACT
 
 #: Every scenario of issue 8, in table order.
 SCENARIOS: tuple[Scenario, ...] = (
@@ -333,6 +374,38 @@ SCENARIOS: tuple[Scenario, ...] = (
         bound_s=0.1 + _REACT,  # SCALED_PRESSURE2 streams at 10 Hz
         fault="depth_limit",
     ),
+    *(
+        Scenario(
+            f"thruster{n}_dead",
+            f"thruster {n} ({where}) dead: its PWM held at neutral on the sim side",
+            (Fault("dead_thruster", f"thruster{n}", ONSET_S),),
+            expect="disarm",
+            bound_s=bound,
+            fault="thruster_fault",
+            run_s=ONSET_S + run,
+        )
+        for n, where, bound, run in (
+            (1, "horizontal, front starboard", _TURN_BOUND, 60.0),
+            (3, "horizontal, rear starboard", _TURN_BOUND, 60.0),
+            (5, "vertical, starboard", _ROLL_BOUND, 10.0),
+            (6, "vertical, port", _ROLL_BOUND, 10.0),
+        )
+    ),
+    Scenario(
+        "wall_too_close",
+        "vehicle pushed to port, onto the followed wall (lateral thrust added on the sim side)",
+        (Fault("push", "port", ONSET_S),),
+        expect="neutral",
+        bound_s=_WALL_BOUND,
+        fault="wall_too_close",
+        # The shipped 0.31 m is the Ping360's 0.3 m blanking floor: a vehicle pushed onto the
+        # wall crosses it in well under a second and then reads a phantom ~0.4 m (the wall is
+        # inside the blind zone), so that policy only catches a vehicle parked at the floor.
+        # This run uses a distance the sonar can see, and a hold shorter than the crossing.
+        overrides={"safety.min_wall_distance_m": _WALL_M, "safety.wall_hold_s": _WALL_HOLD},
+        run_s=ONSET_S + 20.0,
+        closer_than_m=_WALL_M,
+    ),
 )
 
 
@@ -375,10 +448,133 @@ def format_table(results: Sequence[ScenarioResult]) -> str:
         )
     lines += [
         "",
-        "Not in this table: *wall closer than the safety distance* is tested on bus messages only",
-        "(`tests/faults/test_supervisor.py`: the simulator cannot move a wall mid-run), and a",
-        "*dead thruster* can be injected (`Fault('dead_thruster', 'thruster3', ...)`) but has no",
-        "detector yet. Other failsafes in the rows above (e.g. `wall_too_close` while holding near",
-        "a wall) are the vehicle drifting while it holds, reported as they happened.",
+        "*Dead thruster* (`rovapp/safety/thrusters.py`, `[safety.thrusters]`): a BlueROV2 has no",
+        "ESC telemetry, so the detector compares the autopilot's commanded effort",
+        "(SERVO_OUTPUT_RAW) with the response (ATTITUDE). A dead vertical thruster leaves the",
+        "vehicle rolled against the autopilot's roll effort (the other vertical's moment cannot",
+        "be cancelled) and is told apart by the roll's sign; a dead horizontal one shows only in",
+        "turns (a quarter of the yaw moment gone: a slower steady turn than the healthy model) —",
+        "under the mission's cruise surge, just past the T200 dead band, it barely disturbs yaw",
+        "or sway — so its bound is the mission's next turn. The reaction is `disarm`: the fault",
+        "does not heal, and disarmed the buoyant vehicle floats up level, where an active climb",
+        "on one vertical thruster would roll it hard (nothing cancels that thruster's moment).",
+        "Fault-free missions and their false-alarm count:",
+        "`python -m rovapp.sim.fault_scenarios --false-alarms 0-19` (`--obstacle`,",
+        "`--controller t1|pid`, `--noise 3`, `--circuits N` for the variants). The horizontal",
+        "test needs steady turns: the `pid` variant turns in sub-second bursts, and there it",
+        "judges nothing (no false alarm, and no detection either).",
+        "",
+        "*Wall too close* drives the vehicle onto the followed wall with a sideways push (lateral",
+        "thrust added on the simulator side) and measures from the moment its true",
+        "sonar-to-wall distance is below the scenario's safety distance. That run uses 0.45 m",
+        "and a 1 s hold, not the shipped 0.31 m / 5 s: 0.31 m is the Ping360's 0.3 m blanking",
+        "floor, which a pushed vehicle crosses in well under a second, and inside it the sonar",
+        "reports a phantom ~0.4 m — so the shipped policy catches only a vehicle parked at the",
+        "floor. Other failsafes in the rows above (e.g. `hold_timeout` after a hold at the wall,",
+        "`wall_too_close` while holding near a wall) are reported as they happened.",
     ]
     return "\n".join(lines) + "\n"
+
+
+async def false_alarm_run(
+    data: Mapping[str, Any],
+    seed: int,
+    *,
+    circuits: int | None = None,
+    controller: str = "it2",
+    noise: float = 1.0,
+    obstacle: bool = False,
+    max_sim_s: float = 3600.0,
+) -> tuple[Counter[str], dict[str, Any]]:
+    """One whole fault-free mission from seeded start ``seed``: failsafe activations by kind.
+
+    Args:
+        data: the raw config (the shipped ``config.toml``).
+        seed: start pose and noise seed (as ``rovapp demo --seed``).
+        circuits: ``[mission] circuits_per_depth`` instead of the config's (soak-like runs).
+        controller: ``it2`` (the config's), ``t1`` or ``pid`` (as ``rovapp demo --compare``).
+        noise: every sensor's noise scaled by this (as ``--compare``'s noise levels).
+        obstacle: the ``rovapp demo --obstacle`` variant (a box on the path, avoided).
+        max_sim_s: simulated-time cap.
+
+    Returns:
+        The count of every failsafe that became active, and the demo summary (with the
+        thruster detector's margins: ``turn_samples``, ``lowest_authority``,
+        ``highest_roll_s``).
+    """
+    if obstacle:
+        data = variants.apply(data, variants.obstacle_overrides(data))
+    more = variants.start_overrides(seed, data)
+    if controller != "it2":
+        more |= variants.controller_overrides(controller, data)
+    if noise != 1.0:
+        more |= variants.noise_overrides(noise, data)
+    if circuits is not None:
+        more["mission.circuits_per_depth"] = circuits
+    loaded = parse_config(variants.apply(data, more), "config.toml")
+    result = await run_lockstep(loaded, max_sim_s=max_sim_s, step_s=1.0)
+    supervisor = next(s for s in result.app.parts.control if isinstance(s, SafetySupervisor))
+    summary = dict(result.summary)
+    watch = supervisor.thrusters
+    if watch is not None:
+        summary["turn_samples"] = watch.turn_samples
+        summary["lowest_authority"] = round(watch.lowest_authority, 3)
+        summary["highest_roll_s"] = round(watch.highest_roll_s, 2)
+    return Counter(e.fault for e in supervisor.events if e.active), summary
+
+
+def _seeds(text: str) -> list[int]:
+    if "-" in text:
+        lo, hi = text.split("-", 1)
+        return list(range(int(lo), int(hi) + 1))
+    return [int(s) for s in text.split(",")]
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """``python -m rovapp.sim.fault_scenarios --false-alarms 0-9 [--circuits N] [...]``."""
+    parser = argparse.ArgumentParser(
+        prog="python -m rovapp.sim.fault_scenarios",
+        description="Whole fault-free missions: count the failsafes they raise (false alarms).",
+    )
+    parser.add_argument("--false-alarms", type=_seeds, required=True, metavar="SEEDS")
+    parser.add_argument("--circuits", type=int, default=None, help="circuits per depth")
+    parser.add_argument("--controller", choices=variants.CONTROLLER_KINDS, default="it2")
+    parser.add_argument("--noise", type=float, default=1.0, help="sensor noise scale")
+    parser.add_argument("--obstacle", action="store_true", help="the obstacle variant")
+    parser.add_argument("--config", type=Path, default=Path("config.toml"))
+    args = parser.parse_args(argv)
+    configure_logging("warning")  # results on standard output, warnings on standard error
+    data = tomllib.loads(args.config.read_text(encoding="utf-8"))
+    total: Counter[str] = Counter()
+    sim_s = 0.0
+    for seed in args.false_alarms:
+        counts, summary = asyncio.run(
+            false_alarm_run(
+                data,
+                seed,
+                circuits=args.circuits,
+                controller=args.controller,
+                noise=args.noise,
+                obstacle=args.obstacle,
+            )
+        )
+        total += counts
+        sim_s += float(summary.get("sim_time_s", 0.0))
+        print(
+            f"seed {seed}: {summary.get('sim_time_s')} s simulated, circuits"
+            f" {summary.get('circuits_completed')}/{summary.get('circuits_planned')},"
+            f" collisions {summary.get('collisions')}, failsafes {dict(counts) or 'none'};"
+            f" thruster detector: {summary.get('turn_samples')} turn samples, lowest median"
+            f" yaw authority {summary.get('lowest_authority')}, longest roll count"
+            f" {summary.get('highest_roll_s')} s",
+            flush=True,
+        )
+    print(
+        f"{len(args.false_alarms)} runs, {sim_s:.0f} s simulated:"
+        f" thruster_fault {total['thruster_fault']}, all failsafes {dict(total) or 'none'}"
+    )
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

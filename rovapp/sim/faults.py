@@ -22,6 +22,9 @@ reboot        autopilot                    link down for the duration, then a fr
                                            booted autopilot (MANUAL, disarmed, no streams)
 leak          autopilot                    SYS_STATUS reports the leak sensor unhealthy
 dead_thruster thruster1..6                 that thruster's PWM forced to neutral
+push          port, starboard              the vehicle pushed sideways (a current, a tether
+                                           tug): :data:`PUSH_EFFORT` of lateral thrust
+                                           added to what the autopilot commands
 ============  ===========================  ==============================================
 
 Use it as (or inside) ``run_lockstep``'s ``on_step``: ``injector.install(runner)`` once, then
@@ -46,7 +49,7 @@ from rovapp.ping_protocol import (
 )
 from rovapp.sim.autopilot import ArduSubEmulator
 
-__all__ = ["Fault", "FaultInjector", "FaultKind"]
+__all__ = ["PUSH_EFFORT", "Fault", "FaultInjector", "FaultKind"]
 
 FaultKind = Literal[
     "mute",
@@ -60,6 +63,7 @@ FaultKind = Literal[
     "reboot",
     "leak",
     "dead_thruster",
+    "push",
 ]
 
 #: The MAVLink message (and the field) that carries each MAVLink-fed sensor.
@@ -73,6 +77,11 @@ _OFFSET: dict[str, float] = {"ping1d": 1000.0, "heading": 1.0, "depth": 350.0}  
 _PING1D_DISTANCE_IDS = frozenset({1211, 1212})
 _VALUE_FAULTS = frozenset({"stick", "nan", "out_of_range", "noise", "offset"})
 _LEAK = mavlink.MAV_SYS_STATUS_SENSOR_LEAK
+#: Lateral effort (of full stick) of the ``push`` fault: well past the T200 dead band, and more
+#: than the wall-distance controller's lateral authority near the wall, so it wins.
+PUSH_EFFORT = 0.3
+#: Vectored-frame lateral factors of motors 1-4 (``AP_Motors6DOF``): +1 pushes to starboard.
+_LATERAL = (1.0, -1.0, 1.0, -1.0, 0.0, 0.0)
 
 
 @dataclass(frozen=True)
@@ -132,6 +141,12 @@ class _Plant:
 
     def set_motor_pwm(self, pwm: Sequence[float]) -> None:
         dead = self._injector.dead_thrusters()
+        push = self._injector.push()
+        if push and any(p != 1500.0 for p in pwm):  # armed: a disarmed vehicle drifts, no thrust
+            pwm = [
+                min(1900.0, max(1100.0, p + 400.0 * push * f))
+                for p, f in zip(pwm, _LATERAL, strict=True)
+            ]
         self._sim.set_motor_pwm([1500.0 if i + 1 in dead else p for i, p in enumerate(pwm)])
 
     def __getattr__(self, name: str) -> Any:
@@ -235,6 +250,14 @@ class FaultInjector:
             for f in self.faults
             if f.kind == "dead_thruster" and f.active(now)
         }
+
+    def push(self) -> float:
+        """Lateral effort added now by ``push`` faults (+ starboard, - port)."""
+        now = self.now
+        sides = {"starboard": PUSH_EFFORT, "port": -PUSH_EFFORT}
+        return sum(
+            sides.get(f.target, 0.0) for f in self.faults if f.kind == "push" and f.active(now)
+        )
 
     # -- the byte filter ------------------------------------------------------------------
     def filter_out(self, endpoint: str, out: list[bytes]) -> list[bytes]:

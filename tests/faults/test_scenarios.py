@@ -6,7 +6,7 @@ from typing import Any
 
 import pytest
 
-from rovapp.sim.fault_scenarios import SCENARIOS, ScenarioResult, run_scenario
+from rovapp.sim.fault_scenarios import SCENARIOS, ScenarioResult, false_alarm_run, run_scenario
 
 
 @pytest.mark.parametrize("sc", SCENARIOS, ids=[sc.name for sc in SCENARIOS])
@@ -22,3 +22,19 @@ async def test_failsafe_scenario(
     if sc.fault is not None:
         # Every transition is an event with a count; the first activation is count 1.
         assert transitions[0].active and transitions[0].count == 1
+    if sc.fault == "thruster_fault":
+        # A dead vertical is named (the roll's sign); a horizontal one only as "horizontal".
+        dead = sc.faults[0].target
+        assert transitions[0].source == (
+            dead if dead in ("thruster5", "thruster6") else "horizontal"
+        )
+
+
+async def test_a_fault_free_mission_raises_no_failsafe(shipped_config: dict[str, Any]) -> None:
+    """A whole mission (seeded start 3): no failsafe, and the thruster tests were exercised."""
+    counts, summary = await false_alarm_run(shipped_config, 3)
+    assert summary["circuits_completed"] == summary["circuits_planned"]
+    assert not counts, f"false alarms: {dict(counts)}"
+    assert summary["turn_samples"] >= 10  # the horizontal test judged real turns ...
+    assert summary["lowest_authority"] > 0.92  # ... all healthy (threshold yaw_authority_min)
+    assert summary["highest_roll_s"] < 0.5  # the vertical test never came near roll_hold_s

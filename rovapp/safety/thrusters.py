@@ -1,0 +1,195 @@
+"""Dead-thruster detection from behaviour: commanded effort against the measured response.
+
+A BlueROV2 on ArduSub has no ESC telemetry, so a thruster that stopped (cable, propeller,
+ESC) is visible only in what the vehicle does with what the autopilot commands. The commanded
+effort is ``SERVO_OUTPUT_RAW`` servo1..6 (the mixer's output, which a dead thruster does not
+change); the response is ``ATTITUDE`` (roll, yaw rate). On the vectored frame
+(``AP_Motors6DOF``, FRAME_CONFIG = 1) the two halves of the frame give two signatures:
+
+* **Vertical thruster (5 or 6) dead.** The two verticals sit at ±0.109 m either side of the
+  centre line and push in parallel, so together they give heave and roll. With one of them
+  gone the other's thrust also rolls the vehicle, and no roll command can undo it (one
+  thruster cannot make heave *and* cancel its own moment). Depth hold keeps pushing (the
+  vehicle is trimmed buoyant), so the vehicle settles at a persistent roll while the
+  autopilot's roll loop pushes against it: the roll effort ``(servo5 - servo6) / 2`` opposes a
+  roll beyond ``roll_limit_deg``. Healthy, the frame is symmetric and both stay near zero.
+  Which thruster: the one whose lost moment (``±y · thrust``) has the sign of the roll error.
+* **Horizontal thruster (1-4) dead.** In a pure turn each horizontal carries a quarter of the
+  yaw moment; with one gone the same yaw effort ``(s1 - s2 - s3 + s4) / 4`` turns the vehicle
+  slower (against quadratic drag by sqrt(3/4) ≈ 0.87). The detector compares the steady yaw
+  rate with the healthy response ``r = k · sqrt(|effort| − dead band)`` (``[safety.thrusters]``,
+  calibrated on the vehicle) and judges the median *authority* (measured / expected) of the
+  last turns. Under the mission's
+  cruise surge (just past the T200 dead band) a dead horizontal gives almost no yaw or sway
+  disturbance, so turns — the corners and the wall scan — are where it shows; which of the four
+  cannot be told from yaw alone.
+
+No clock and no bus: the supervisor feeds telemetry fields with their stamps and asks.
+"""
+
+from __future__ import annotations
+
+import math
+import statistics
+from collections import deque
+from collections.abc import Mapping
+
+from rovapp.safety.config import ThrusterWatchConfig
+
+__all__ = ["HORIZONTAL", "ThrusterWatch", "efforts", "servo_pwm"]
+
+#: The source name of a horizontal-thruster fault (yaw authority cannot tell which of 1-4).
+HORIZONTAL = "horizontal"
+#: Vectored-frame mixer factors of motors 1-4 (yaw, forward, lateral), ``AP_Motors6DOF``.
+_YAW = (1.0, -1.0, -1.0, 1.0)
+_FORWARD = (-1.0, -1.0, 1.0, 1.0)
+_LATERAL = (1.0, -1.0, 1.0, -1.0)
+#: Side of the centre line of vertical motors 5 and 6 (+1 starboard): the sign of the roll
+#: moment of a positive (downward) command on each.
+_VERTICAL_SIDE = {5: 1.0, 6: -1.0}
+#: How far back the steadiness of a turn is judged: a yaw rate that still changes is a
+#: transient (the response lags the effort), not the steady response the model describes.
+_STEADY_LOOKBACK_S = 0.3
+_ATTITUDE_MAX_AGE_S = 0.25
+_ATTITUDE_KEPT = 16
+
+
+def efforts(pwm: tuple[float, ...]) -> dict[str, float]:
+    """The mixer axes behind servo1..6 PWMs, each of full stick (-1..1).
+
+    ``yaw``, ``forward`` and ``lateral`` are the projections of motors 1-4 on the vectored
+    factors (the mix is orthogonal, so this inverts it exactly while nothing clips);
+    ``roll = (m5 - m6) / 2`` and ``down = (m5 + m6) / 2`` of the verticals (a positive command
+    pushes down). ``m<n>`` is motor n's command, ``(pwm - 1500) / 400``.
+    """
+    u = [(p - 1500.0) / 400.0 for p in pwm[:6]]
+    horizontal = u[:4]
+    return {
+        "yaw": sum(f * v for f, v in zip(_YAW, horizontal, strict=True)) / 4.0,
+        "forward": sum(f * v for f, v in zip(_FORWARD, horizontal, strict=True)) / 4.0,
+        "lateral": sum(f * v for f, v in zip(_LATERAL, horizontal, strict=True)) / 4.0,
+        "roll": (u[4] - u[5]) / 2.0,
+        "down": (u[4] + u[5]) / 2.0,
+        "m5": u[4],
+        "m6": u[5],
+    }
+
+
+def servo_pwm(fields: Mapping[str, float]) -> tuple[float, ...] | None:
+    """servo1..6 of a SERVO_OUTPUT_RAW's fields; ``None`` if any is missing or unset (0)."""
+    pwm = tuple(float(fields.get(f"servo{i}_raw", 0.0)) for i in range(1, 7))
+    if any(not 800.0 <= p <= 2200.0 for p in pwm):
+        return None
+    return pwm
+
+
+class ThrusterWatch:
+    """Judges the thrusters from SERVO_OUTPUT_RAW and ATTITUDE (see the module docstring).
+
+    A dead thruster does not heal: once detected the fault stays until the watch is recreated.
+
+    Args:
+        config: thresholds (``[safety.thrusters]``).
+    """
+
+    def __init__(self, config: ThrusterWatchConfig) -> None:
+        self.config = config
+        self._attitude: deque[tuple[float, float, float]] = deque(maxlen=_ATTITUDE_KEPT)
+        self._efforts: dict[str, float] | None = None
+        self._efforts_stamp = -math.inf
+        self._roll_score = 0.0  # seconds of "rolled and fighting it", leaky
+        self._roll_stamp: float | None = None
+        self._authority: deque[tuple[float, float]] = deque(maxlen=max(1, config.yaw_samples))
+        self.detected: tuple[str, str] | None = None
+        #: Turn samples judged so far (the horizontal test needs turns to say anything).
+        self.turn_samples = 0
+        #: How close each test came to firing: the lowest median yaw authority and the longest
+        #: roll count seen (false-alarm margins of fault-free runs).
+        self.lowest_authority = math.inf
+        self.highest_roll_s = 0.0
+
+    # -- feeding ------------------------------------------------------------------------------
+    def offer_attitude(self, fields: Mapping[str, float], stamp: float) -> None:
+        """Take one ATTITUDE (``roll`` rad, ``yawspeed`` rad/s) received at ``stamp``."""
+        roll = float(fields.get("roll", math.nan))
+        rate = float(fields.get("yawspeed", math.nan))
+        if not (math.isfinite(roll) and math.isfinite(rate)):
+            return
+        self._attitude.append((stamp, roll, rate))
+        self._judge_roll(roll, stamp)
+
+    def offer_servo(self, fields: Mapping[str, float], stamp: float) -> None:
+        """Take one SERVO_OUTPUT_RAW received at ``stamp``."""
+        pwm = servo_pwm(fields)
+        if pwm is None:
+            return
+        self._efforts = efforts(pwm)
+        self._efforts_stamp = stamp
+        self._judge_turn(self._efforts, stamp)
+
+    # -- the two tests ------------------------------------------------------------------------
+    def _judge_roll(self, roll: float, stamp: float) -> None:
+        c = self.config
+        last, self._roll_stamp = self._roll_stamp, stamp
+        if last is None or self._efforts is None or self.detected is not None:
+            return
+        dt = min(max(stamp - last, 0.0), 1.0)
+        e = self._efforts
+        # An effort older than effort_max_age_s (2.5 periods at 5 Hz) says nothing about now.
+        fresh = stamp - self._efforts_stamp <= c.effort_max_age_s
+        rolled = abs(roll) >= math.radians(c.roll_limit_deg)
+        fighting = e["roll"] * roll < 0 and abs(e["roll"]) >= c.roll_effort_min
+        if fresh and rolled and fighting:
+            self._roll_score += dt
+        else:  # leaky: a brief swing through level (a depth change) does not restart the count
+            self._roll_score = max(0.0, self._roll_score - dt)
+        self.highest_roll_s = max(self.highest_roll_s, self._roll_score)
+        if self._roll_score >= c.roll_hold_s:
+            # Thruster k's lost roll moment is -side_k * m_k: the dead one is the thruster whose
+            # lost moment has the sign of the roll.
+            k = max(
+                (5, 6), key=lambda n: -math.copysign(1.0, roll) * _VERTICAL_SIDE[n] * e[f"m{n}"]
+            )
+            self.detected = (
+                f"thruster{k}",
+                f"roll {math.degrees(roll):+.1f} deg held against a roll effort of "
+                f"{e['roll']:+.2f} for {self._roll_score:.1f} s",
+            )
+
+    def _judge_turn(self, e: Mapping[str, float], stamp: float) -> None:
+        c = self.config
+        if self.detected is not None or not self._attitude:
+            return
+        yaw = e["yaw"]
+        pure = abs(e["forward"]) <= c.yaw_cross_max and abs(e["lateral"]) <= c.yaw_cross_max
+        if not (c.yaw_effort_min <= abs(yaw) <= c.yaw_effort_max and pure):
+            return
+        t_now, _, rate = self._attitude[-1]
+        if stamp - t_now > _ATTITUDE_MAX_AGE_S:
+            return
+        before = [a for a in self._attitude if a[0] <= t_now - _STEADY_LOOKBACK_S + 1e-6]
+        if not before or abs(math.degrees(rate - before[-1][2])) > c.yaw_steady_deg_s:
+            return
+        past = abs(yaw) - c.yaw_dead_band
+        if past <= 0:
+            return
+        expected = c.yaw_rate_gain_deg_s * math.sqrt(past)
+        self.turn_samples += 1
+        authority = math.degrees(rate) * math.copysign(1.0, yaw) / expected
+        self._authority.append((stamp, authority))
+        while self._authority and stamp - self._authority[0][0] > c.yaw_window_s:
+            self._authority.popleft()
+        if len(self._authority) < c.yaw_samples:
+            return
+        median = statistics.median(a for _, a in self._authority)
+        self.lowest_authority = min(self.lowest_authority, median)
+        if median < c.yaw_authority_min:
+            self.detected = (
+                HORIZONTAL,
+                f"yaw authority {median:.2f} of nominal over the last {len(self._authority)}"
+                f" turn samples (effort {yaw:+.2f}, {math.degrees(rate):+.1f} deg/s)",
+            )
+
+    def fault(self) -> tuple[str, str] | None:
+        """``(source, detail)`` once a dead thruster was detected (``thruster5``, ...)."""
+        return self.detected

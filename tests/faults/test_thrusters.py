@@ -1,0 +1,172 @@
+"""The dead-thruster detector on plain telemetry fields, and in the supervisor (no simulator)."""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import math
+
+import pytest
+from pydantic import ValidationError
+
+from rovapp.config import ConfigError, parse_config
+from rovapp.messages import MavlinkTelemetry, Topics
+from rovapp.ops.encoding import builtin_topics, dumps, select_topics
+from rovapp.ops.status import format_status, status_snapshot
+from rovapp.safety.config import Reaction, SafetyConfig, ThrusterWatchConfig
+from rovapp.safety.thrusters import HORIZONTAL, ThrusterWatch, efforts
+from rovapp.sim.autopilot.mixer import mix
+
+from .test_supervisor import Rig
+
+C = ThrusterWatchConfig()
+
+
+def servo(
+    *, roll: float = 0.0, yaw: float = 0.0, down: float = 0.0, forward: float = 0.0
+) -> dict[str, float]:
+    """SERVO_OUTPUT_RAW fields of ArduSub's mix (throttle > 0 is up, so ``down`` is -throttle)."""
+    pwm = mix(roll, 0.0, yaw, -down, forward, 0.0)
+    fields = {f"servo{i + 1}_raw": float(round(p)) for i, p in enumerate(pwm)}
+    return fields | {f"servo{i}_raw": 0.0 for i in range(7, 17)}
+
+
+def attitude(roll_deg: float = 0.0, rate_deg_s: float = 0.0) -> dict[str, float]:
+    """ATTITUDE fields."""
+    return {"roll": math.radians(roll_deg), "yawspeed": math.radians(rate_deg_s)}
+
+
+def feed(
+    watch: ThrusterWatch,
+    t0: float,
+    t1: float,
+    servo_fields: dict[str, float],
+    att: dict[str, float],
+) -> float:
+    """ATTITUDE at 10 Hz and SERVO_OUTPUT_RAW at 5 Hz from ``t0`` to ``t1``; returns the end."""
+    t = t0
+    i = 0
+    while t <= t1 + 1e-9:
+        watch.offer_attitude(att, t)
+        if i % 2 == 0:
+            watch.offer_servo(servo_fields, t)
+        i += 1
+        t = t0 + i * 0.1
+    return t
+
+
+def test_efforts_invert_the_vectored_mix() -> None:
+    pwm = tuple(mix(0.1, 0.0, 0.15, -0.2, 0.05, -0.03))
+    e = efforts(pwm)
+    assert e["yaw"] == pytest.approx(0.15)
+    assert e["forward"] == pytest.approx(0.05)
+    assert e["lateral"] == pytest.approx(-0.03)
+    assert e["roll"] == pytest.approx(0.1)
+    assert e["down"] == pytest.approx(0.2)
+
+
+def test_healthy_hover_and_turns_raise_nothing() -> None:
+    watch = ThrusterWatch(C)
+    t = feed(watch, 0.0, 30.0, servo(down=0.11), attitude(0.2))  # depth hold, level
+    rate = C.yaw_rate_gain_deg_s * math.sqrt(0.15 - C.yaw_dead_band)
+    t = feed(watch, t, t + 10.0, servo(yaw=0.15, down=0.11), attitude(0.1, rate))
+    assert watch.fault() is None
+    assert watch.turn_samples >= C.yaw_samples
+    assert watch.lowest_authority == pytest.approx(1.0, abs=0.01)
+
+
+@pytest.mark.parametrize(("roll_deg", "dead"), [(-5.5, "thruster5"), (5.5, "thruster6")])
+def test_a_roll_held_against_the_roll_effort_is_a_dead_vertical(roll_deg: float, dead: str) -> None:
+    watch = ThrusterWatch(C)
+    t = feed(watch, 0.0, 5.0, servo(down=0.11), attitude())
+    # The roll loop pushes back (effort opposite to the roll) and the roll stays.
+    effort = -0.15 * math.copysign(1.0, roll_deg)
+    rolled = servo(roll=effort, down=0.29)
+    t = feed(watch, t, t + C.roll_hold_s - 0.3, rolled, attitude(roll_deg))
+    assert watch.fault() is None  # not yet: roll_hold_s
+    feed(watch, t, t + 0.5, rolled, attitude(roll_deg))
+    found = watch.fault()
+    assert found is not None and found[0] == dead
+
+
+def test_a_roll_the_autopilot_does_not_fight_is_not_a_thruster() -> None:
+    watch = ThrusterWatch(C)
+    feed(watch, 0.0, 10.0, servo(down=0.11), attitude(-5.5))  # no roll effort: e.g. MANUAL
+    assert watch.fault() is None
+
+
+def test_a_swing_through_level_does_not_restart_the_roll_count() -> None:
+    watch = ThrusterWatch(C)
+    rolled = servo(roll=0.15, down=0.29)
+    t = feed(watch, 0.0, 1.5, rolled, attitude(-5.5))
+    t = feed(watch, t, t + 0.3, servo(down=0.2), attitude(-0.5))  # a depth change swings it
+    feed(watch, t, t + 1.2, rolled, attitude(-5.5))
+    assert watch.fault() is not None
+
+
+def test_slow_turns_are_a_dead_horizontal_and_transients_are_ignored() -> None:
+    watch = ThrusterWatch(C)
+    rate = C.yaw_rate_gain_deg_s * math.sqrt(0.15 - C.yaw_dead_band)
+    # Spinning up: the rate still changes by more than yaw_steady_deg_s per 0.3 s.
+    t = 0.0
+    for i in range(30):
+        watch.offer_attitude(attitude(0.0, 0.3 * rate * i / 10), t)
+        watch.offer_servo(servo(yaw=0.15), t)
+        t += 0.1
+    assert watch.turn_samples == 0
+    # Turning while surging is not a pure turn.
+    t = feed(watch, t, t + 3.0, servo(yaw=0.15, forward=0.1), attitude(0.0, 0.8 * rate))
+    assert watch.turn_samples == 0
+    feed(watch, t, t + 1.0, servo(yaw=0.15), attitude(0.0, 0.83 * rate))
+    found = watch.fault()
+    assert found is not None and found[0] == HORIZONTAL
+    assert "authority 0.83" in found[1]
+
+
+def test_the_yaw_band_must_be_ordered() -> None:
+    with pytest.raises(ValidationError, match="yaw_dead_band < yaw_effort_min"):
+        ThrusterWatchConfig(yaw_effort_min=0.05)
+    with pytest.raises(ConfigError, match=r"safety\.thrusters"):
+        parse_config({"safety": {"thrusters": {"yaw_effort_max": 0.08}}}, "config.toml")
+
+
+async def test_supervisor_disarms_on_a_dead_thruster_and_counts_it() -> None:
+    rig = Rig()
+    t = 0.0
+    status = []
+    sub = rig.bus.queue(Topics.SAFETY, "test", 64)
+    for i in range(120):  # 6 s: level for 1 s, then rolled against the roll loop
+        t = i * 0.05
+        rig.feed(t)
+        rolled = t >= 1.0
+        fields = attitude(-6.0 if rolled else 0.1)
+        if i % 2 == 0:
+            rig.bus.publish(Topics.TELEMETRY, MavlinkTelemetry(t, "ATTITUDE", fields))
+        if i % 4 == 0:
+            s = servo(roll=0.15, down=0.3) if rolled else servo(down=0.11)
+            rig.bus.publish(Topics.TELEMETRY, MavlinkTelemetry(t, "SERVO_OUTPUT_RAW", s))
+        rig.sup.check(t)
+        await asyncio.sleep(0)  # the disarm task runs
+        while (msg := sub.poll()) is not None:
+            status.append(msg)
+    events = [e for e in rig.sup.events if e.fault == "thruster_fault"]
+    assert [(e.source, e.reaction, e.active, e.count) for e in events] == [
+        ("thruster5", "disarm", True, 1)
+    ]
+    assert 1.0 + C.roll_hold_s <= events[0].stamp <= 1.0 + C.roll_hold_s + 0.5
+    assert rig.output.stops == 1 and rig.mission.aborted
+    assert rig.sup.reaction() is Reaction.DISARM
+    assert status[-1].counts.get("thruster_fault") == 1
+    assert "thruster_fault:thruster5" in status[-1].active
+    # `rovapp status` shows it, and the recorder's default topics ("*") include both topics.
+    shown = format_status(status_snapshot(rig.bus, rig.clock, {}))
+    assert "failsafes: thruster_fault 1" in shown
+    assert "last failsafe: thruster_fault:thruster5 -> disarm (active) roll -6.0 deg" in shown
+    recorded = {t.name for t in select_topics(["*"], builtin_topics())}
+    assert {Topics.FAILSAFE.name, Topics.SAFETY.name} <= recorded
+    assert json.loads(dumps(events[0]))["fault"] == "thruster_fault"
+
+
+def test_the_detector_can_be_switched_off() -> None:
+    rig = Rig(SafetyConfig(thrusters=ThrusterWatchConfig(enabled=False)))
+    assert rig.sup.thrusters is None
