@@ -65,9 +65,11 @@ def _recorder(loaded: LoadedConfig, bus: Bus, clock: VirtualClock) -> Recorder |
     config = loaded.root.ops.recording
     if not config.enabled:
         return None
+    from rovapp.mission import MISSION_STATUS, VEHICLE_REQUEST  # noqa: PLC0415
     from rovapp.ops.recorder import Recorder, recording_directory  # noqa: PLC0415 - mcap if used
 
-    return Recorder(bus, clock, config, recording_directory(config.directory))
+    directory = recording_directory(config.directory)
+    return Recorder(bus, clock, config, directory, extra_topics=(MISSION_STATUS, VEHICLE_REQUEST))
 
 
 async def run_lockstep(

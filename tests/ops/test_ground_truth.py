@@ -37,6 +37,7 @@ from rovapp.demo import variants
 from rovapp.demo.lockstep import DemoResult, run_lockstep
 from rovapp.errors import UsageError
 from rovapp.messages import SimTruth, SonarScan, Topics
+from rovapp.mission import MISSION_STATUS
 from rovapp.ops.from_recording import TruthLabels, extract_records, run_from_recording
 from rovapp.ops.replay import RecordedMessage, read_recording
 from rovapp.vehicle import VehicleConfig, VehicleLink
@@ -175,6 +176,13 @@ def test_lockstep_truth_is_recorded_and_only_the_recorder_reads_it(dive: Dive) -
     assert all(1 <= t.followed_wall <= 4 and math.isfinite(t.position_m[0]) for t in truths)
     # Evaluation data must never steer: nothing but the recorder subscribes to it.
     assert dive.truth_readers == {"ops.recorder"}
+    # The mission's own topics are recorded too (progress next to the truth).
+    mission = [
+        i.message
+        for i in read_recording(dive.segments, (MISSION_STATUS,))
+        if i.topic is MISSION_STATUS
+    ]
+    assert len(mission) > 10 * SIM_S and mission[-1].circuits_planned == 4
 
 
 @pytest.mark.slow
