@@ -18,6 +18,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any, Final
 
+import numpy as np
 from brping import definitions
 
 __all__ = [
@@ -73,8 +74,18 @@ class PingFrame:
     payload: bytes
 
 
-def _checksum(data: bytes | bytearray) -> int:
-    return sum(data) & 0xFFFF
+#: From this many bytes on, numpy's byte sum beats the builtin ``sum`` (~1.2 µs call cost
+#: against ~4 ns a byte): a 1200-sample Ping360 profile sums in ~1.6 µs instead of ~5 µs.
+_NUMPY_SUM_FROM = 256
+
+
+def _checksum(data: bytes | bytearray, count: int = -1) -> int:
+    """Byte sum (mod 2^16) of the first ``count`` bytes of ``data`` (-1: all of it)."""
+    n = len(data) if count < 0 else count
+    if n < _NUMPY_SUM_FROM:
+        return sum(data if n == len(data) else data[:n]) & 0xFFFF
+    # The view is dropped before this returns, so a bytearray stays resizable.
+    return int(np.frombuffer(data, np.uint8, n).sum()) & 0xFFFF
 
 
 def encode_frame(message_id: int, payload: bytes, *, src: int = 0, dst: int = 0) -> bytes:
@@ -181,7 +192,7 @@ class PingFrameParser:
             if len(buf) < total:
                 break
             (checksum,) = struct.unpack_from("<H", buf, total - CHECKSUM_LENGTH)
-            if checksum != _checksum(buf[: total - CHECKSUM_LENGTH]):
+            if checksum != _checksum(buf, total - CHECKSUM_LENGTH):
                 self.bad_checksums += 1
                 self.skipped_bytes += 1
                 del buf[:1]

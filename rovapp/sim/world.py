@@ -36,17 +36,21 @@ _INF = math.inf
 class RayHits:
     """Result of casting K rays: distance, surface id and |cos| of the incidence angle."""
 
-    __slots__ = ("cos_incidence", "distance", "surface")
+    __slots__ = ("all_finite", "cos_incidence", "distance", "surface")
 
     def __init__(
         self,
         distance: NDArray[np.float64],
         surface: NDArray[np.int64],
         cos_incidence: NDArray[np.float64],
+        *,
+        all_finite: bool | None = None,
     ) -> None:
         self.distance = distance
         self.surface = surface
         self.cos_incidence = cos_incidence
+        #: Every ray met a surface (no ``inf`` distance); lets callers skip masking.
+        self.all_finite = bool(np.isfinite(distance).all()) if all_finite is None else all_finite
 
 
 class World:
@@ -76,10 +80,9 @@ class World:
                 top, bot = sorted((ob.z_top_m, ob.z_bottom_m))
                 self.cylinders.append((sid, cx, cy, ob.radius_m, top, bot))
         self._contacts: set[int] = set()
-        self._lo = np.zeros(3)
-        self._hi = np.array([self.length, self.width, self.depth])
         # Surface hit when leaving through axis a towards the low (0) or high (1) plane.
         self._surf_flat = np.array([3, 1, 4, 2, SURFACE, FLOOR], dtype=np.int64)
+        self._offsets: dict[int, NDArray[np.int64]] = {}
 
     # ----------------------------------------------------------------- ray casting
     def cast(self, origin: tuple[float, float, float], dirs: NDArray[np.float64]) -> RayHits:
@@ -92,17 +95,21 @@ class World:
         ox, oy, oz = origin
         k = dirs.shape[0]
         if oz < 0.0 or not (0.0 <= ox <= self.length and 0.0 <= oy <= self.width):
-            return RayHits(np.full(k, np.inf), np.zeros(k, np.int64), np.zeros(k))
+            return RayHits(np.full(k, np.inf), np.zeros(k, np.int64), np.zeros(k), all_finite=False)
         # Zero components would give 0 * inf = nan below; a tiny value gives a huge distance.
         d = np.where(dirs == 0.0, 1e-300, dirs)
         inv = 1.0 / d
-        o = np.array(origin)
         # Exit distance through each pair of parallel planes (origin inside): the larger root.
-        t_ax = np.maximum((self._lo - o) * inv, (self._hi - o) * inv)
-        t = t_ax.min(axis=1)
+        # (lo - o and hi - o in plain floats: the same IEEE subtractions, without two arrays.)
+        lo_o = np.array((0.0 - ox, 0.0 - oy, 0.0 - oz))
+        hi_o = np.array((self.length - ox, self.width - oy, self.depth - oz))
+        t_ax = np.maximum(lo_o * inv, hi_o * inv)
         axis = t_ax.argmin(axis=1)
-        # Flat takes are much cheaper than 2-D fancy indexing on these small arrays.
-        comp = d.ravel().take(axis + 3 * np.arange(k))
+        # The minimum is the element at the argmin: one flat take instead of a second (slow,
+        # short-axis) reduction; flat takes are also much cheaper than 2-D fancy indexing.
+        flat = axis + self._row_offsets(k)
+        t = t_ax.ravel().take(flat)
+        comp = d.ravel().take(flat)
         surf = self._surf_flat.take(2 * axis + (comp > 0.0))
         cos_i = np.abs(comp)
         for sid, lo, hi in self.boxes:
@@ -119,7 +126,15 @@ class World:
                 t = np.where(closer, tc, t)
                 surf = np.where(closer, sid, surf)
                 cos_i = np.where(closer, cc, cos_i)
-        return RayHits(t, surf, cos_i)
+        # From inside the tank every ray leaves it at a finite distance; obstacles only shorten.
+        return RayHits(t, surf, cos_i, all_finite=True)
+
+    def _row_offsets(self, k: int) -> NDArray[np.int64]:
+        """``3 * arange(k)``: flat index of row starts in a (k, 3) array (cached per k)."""
+        off = self._offsets.get(k)
+        if off is None:
+            off = self._offsets[k] = 3 * np.arange(k, dtype=np.int64)
+        return off
 
     def cast_one(
         self, origin: tuple[float, float, float], direction: tuple[float, float, float]

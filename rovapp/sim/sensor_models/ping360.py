@@ -116,6 +116,7 @@ class Ping360Model:
         self._source = 10.0 ** (cfg.source_level_db / 10.0)
         self._mp_gain = 10.0 ** (cfg.multipath_db / 10.0) * 0.25  # 1/(2r)² vs 1/r²
         self._cache: dict[tuple[int, int, float], _Settings] = {}
+        self._refl_table = np.zeros(0)  # see _reflectivity_of
 
     def head_bearing_rad(self, angle_grad: float) -> float:
         """Bearing from the bow (clockwise +) of the beam at head angle ``angle_grad``."""
@@ -168,42 +169,103 @@ class Ping360Model:
         speed_of_sound: float,
     ) -> NDArray[np.uint8]:
         """One ``device_data`` profile (uint8, first sample nearest the transducer)."""
+        counts = self.counts(
+            world,
+            position,
+            rot,
+            angle_grad,
+            sample_period_ticks,
+            number_of_samples,
+            gain_setting,
+            transmit_frequency_khz,
+            speed_of_sound,
+        )
+        # Clip to 0..255 (np.clip's wrapper costs more than the two ufuncs), then quantise.
+        np.maximum(counts, 0.0, out=counts)
+        np.minimum(counts, 255.0, out=counts)
+        out: NDArray[np.uint8] = counts.astype(np.uint8)
+        return out
+
+    def counts(
+        self,
+        world: World,
+        position: tuple[float, float, float],
+        rot: tuple[float, ...],
+        angle_grad: int,
+        sample_period_ticks: int,
+        number_of_samples: int,
+        gain_setting: int,
+        transmit_frequency_khz: float,
+        speed_of_sound: float,
+    ) -> NDArray[np.float64]:
+        """The profile before quantisation: log-compressed intensity in counts, unclipped.
+
+        Takes the same arguments as :meth:`profile` and draws the same random numbers (one
+        ping's worth); :meth:`profile` is this clipped to 0..255 and truncated to uint8.
+        """
+        # Every ping runs this (25 a second in the demo) on arrays of ~85 rays and ~1200 samples,
+        # where numpy's per-call cost dominates: the arithmetic below is written with as few
+        # calls and temporaries as possible, in place where an array is ours, but every value is
+        # computed by the same operations in the same order, so results are bit-identical to
+        # the plain form (tests/sim/test_fast_paths.py keeps that form and compares bytes).
         cfg = self.cfg
         n = number_of_samples
         origin = sensor_origin(position, rot, cfg.position_m)
         fan, w = self._fan(transmit_frequency_khz)
-        shift = self.rng.random(2) - 0.5
+        rng = self.rng
+        s_h, s_v = rng.random(2).tolist()
         scale = 750.0 / transmit_frequency_khz
         b = self.head_bearing_rad(angle_grad) + math.radians(
-            shift[0] * self._cell_h * cfg.beam_width_h_deg * scale
+            (s_h - 0.5) * self._cell_h * cfg.beam_width_h_deg * scale
         )
-        e = math.radians(shift[1] * self._cell_v * cfg.beam_width_v_deg * scale)
+        e = math.radians((s_v - 0.5) * self._cell_v * cfg.beam_width_v_deg * scale)
         hits = world.cast(origin, fan @ _fan_rotation(rot, b, e).T)
-        rng = self.rng
         period_s = sample_period_ticks * _TICK_S
         dr = self.c * period_s / 2.0  # true metres per sample
         alpha = cfg.absorption_db_per_m * (transmit_frequency_khz / 750.0) ** 1.5
         r = hits.distance
-        finite = np.isfinite(r)
-        r = np.where(finite, r, 0.0)
-        refl = np.where(hits.surface == SURFACE, 0.05, self.reflectivity)
+        k = r.shape[0]
+        finite = hits.all_finite
+        if not finite:
+            fin = np.isfinite(r)
+            r = np.where(fin, r, 0.0)
+        # Lambertian level w · refl · cos i / r² · 10^(−α r / 10); the water surface scatters
+        # little (0.05), every other surface with the tank's reflectivity.
+        refl = self._reflectivity_of(hits.surface)
         rr = np.maximum(r, 0.05)
         cos_i = hits.cos_incidence
         atten = np.exp((-alpha * _DB) * rr)
-        level = np.where(finite, w * refl * cos_i / (rr * rr) * atten, 0.0)
+        level = w * refl
+        level *= cos_i
+        rr *= rr
+        level /= rr
+        level *= atten
+        if not finite:
+            level = np.where(fin, level, 0.0)
         # Wall → hull → wall: needs near-normal incidence for the hull to send it back.
         c2 = cos_i * cos_i
-        mp = level * (self._mp_gain * c2 * c2) * atten
-        positions = [r / dr, 2.0 * r / dr]
-        weights = [level, mp]
+        mp = self._mp_gain * c2
+        mp *= c2
+        mp *= level
+        mp *= atten
+        # Deposit positions (fractional samples) and weights: direct echoes, multipath at twice
+        # the range, then clutter, in this order (the order the bins accumulate in).
+        clutter = 0
         if cfg.clutter_per_m > 0.0:
             # Spurious point scatterers in the water column, uniformly in range.
-            k = int(rng.poisson(cfg.clutter_per_m * n * dr))
-            if k:
-                positions.append(rng.random(k) * (n - 1))
-                db = cfg.clutter_level_db + 8.0 * rng.standard_normal(k)
-                weights.append(np.exp(_DB * db))
-        signal = _deposit(np.concatenate(positions), np.concatenate(weights), n)
+            clutter = int(rng.poisson(cfg.clutter_per_m * n * dr))
+        pos = np.empty(2 * k + clutter)
+        wts = np.empty(2 * k + clutter)
+        np.divide(r, dr, out=pos[:k])
+        np.multiply(r, 2.0, out=pos[k : 2 * k])
+        pos[k : 2 * k] /= dr
+        wts[:k] = level
+        wts[k : 2 * k] = mp
+        if clutter:
+            np.multiply(rng.random(clutter), n - 1, out=pos[2 * k :])
+            db = cfg.clutter_level_db + 8.0 * rng.standard_normal(clutter)
+            np.exp(_DB * db, out=wts[2 * k :])
+        signal = _deposit(pos, wts, n)
         pulse, kernel, ring, floor = self._cached(sample_period_ticks, n, dr, speed_of_sound)
         draws = rng.standard_exponential(2 * (n + 1))
         noise = draws[n + 1 :]
@@ -215,12 +277,19 @@ class Ping360Model:
             signal = np.convolve(signal, kernel)
             # The receiver bandwidth (~1/pulse) correlates the noise over the same length.
             noise = np.convolve(noise, kernel)
-        total = signal[:n] * self._source + ring + floor * noise[:n]
-        counts = np.log10(total) * (10.0 / cfg.db_per_count) + (
-            ((gain_setting - 1) * cfg.gain_step_db - cfg.noise_floor_db + 10.0) / cfg.db_per_count
-        )
-        out: NDArray[np.uint8] = np.clip(counts, 0.0, 255.0, out=counts).astype(np.uint8)
-        return out
+        # total = signal · source + ring + floor · noise, then log-compressed to counts.
+        total = signal[:n]
+        total *= self._source
+        total += ring
+        noise = noise[:n]
+        noise *= floor
+        total += noise
+        np.log10(total, out=total)
+        total *= 10.0 / cfg.db_per_count
+        total += (
+            (gain_setting - 1) * cfg.gain_step_db - cfg.noise_floor_db + 10.0
+        ) / cfg.db_per_count
+        return total
 
     def _fan(self, freq_khz: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """Body-frame unit rays of the beam at bearing 0 and their normalised weights."""
@@ -236,6 +305,21 @@ class Ping360Model:
             hit = (fan, w / w.sum())
             self._fans[freq_khz] = hit
         return hit
+
+    def _reflectivity_of(self, surface: NDArray[np.int64]) -> NDArray[np.float64]:
+        """Backscatter strength per hit surface id: 0.05 for the water surface, else the walls'.
+
+        A table lookup (one ``take``) rather than a compare and a select per ping; the table
+        grows to the largest id seen (obstacles are numbered from 7 in config order).
+        """
+        table = self._refl_table
+        top = int(surface.max()) if surface.shape[0] else 0
+        if top >= table.shape[0] or table[0] != self.reflectivity:  # grown, or changed since
+            table = np.full(max(top + 1, SURFACE + 1), self.reflectivity)
+            table[SURFACE] = 0.05
+            self._refl_table = table
+        out: NDArray[np.float64] = table.take(surface)
+        return out
 
     def _cached(self, ticks: int, n: int, dr: float, speed_of_sound: float) -> _Settings:
         """Pulse length, kernel, ring-down and noise scale for one set of profile settings."""
@@ -262,12 +346,14 @@ def _fan_rotation(rot: tuple[float, ...], bearing: float, elevation: float) -> N
     cb, sb = math.cos(bearing), math.sin(bearing)
     ce, se = math.cos(elevation), math.sin(elevation)
     # Rz(b) · Ry(e): columns are the beam's forward, right and down axes in the body frame.
-    m = (cb * ce, -sb, cb * se, sb * ce, cb, sb * se, -se, 0.0, ce)
-    r = rot
+    m0, m1, m2, m3, m4, m5, m6, m7, m8 = (cb * ce, -sb, cb * se, sb * ce, cb, sb * se, -se, 0.0, ce)
+    r0, r1, r2, r3, r4, r5, r6, r7, r8 = rot
+    # rot · m written out (once per ping; a comprehension over indices costs twice as much).
     return np.array(
         [
-            [r[3 * i] * m[j] + r[3 * i + 1] * m[3 + j] + r[3 * i + 2] * m[6 + j] for j in range(3)]
-            for i in range(3)
+            [r0 * m0 + r1 * m3 + r2 * m6, r0 * m1 + r1 * m4 + r2 * m7, r0 * m2 + r1 * m5 + r2 * m8],
+            [r3 * m0 + r4 * m3 + r5 * m6, r3 * m1 + r4 * m4 + r5 * m7, r3 * m2 + r4 * m5 + r5 * m8],
+            [r6 * m0 + r7 * m3 + r8 * m6, r6 * m1 + r7 * m4 + r8 * m7, r6 * m2 + r7 * m5 + r8 * m8],
         ]
     )
 
@@ -276,12 +362,23 @@ def _deposit(pos: NDArray[np.float64], level: NDArray[np.float64], n: int) -> ND
     """Intensity per sample (length n + 1) from point deposits at fractional sample ``pos``.
 
     The linear split between the two neighbouring samples keeps sub-sample information.
+    ``pos`` and ``level`` are the caller's scratch arrays and are overwritten. Deposits are
+    accumulated lower halves first, then upper halves, each in input order (``bincount``).
     """
-    level = np.where(pos < n - 1, level, 0.0)
-    pos = np.minimum(pos, n - 1.5)
-    i = pos.astype(np.int64)
-    upper = level * (pos - i)
-    idx = np.concatenate((i, i + 1))
-    wts = np.concatenate((level - upper, upper))
-    out: NDArray[np.float64] = np.asarray(np.bincount(idx, wts, minlength=n + 1), dtype=np.float64)
+    m = pos.shape[0]
+    inside = pos < n - 1
+    if not inside.all():
+        level[~inside] = 0.0  # past the last sample pair: no echo
+    np.minimum(pos, n - 1.5, out=pos)
+    idx = np.empty(2 * m, dtype=np.int64)
+    wts = np.empty(2 * m)
+    lower_i, upper_i = idx[:m], idx[m:]
+    np.copyto(lower_i, pos, casting="unsafe")  # truncation towards zero, as astype(int64)
+    np.add(lower_i, 1, out=upper_i)
+    lower, upper = wts[:m], wts[m:]
+    np.subtract(pos, lower_i, out=upper)
+    upper *= level
+    np.subtract(level, upper, out=lower)
+    # With weights, bincount sums in float64 (numpy's stubs type it as integer counts).
+    out: NDArray[np.float64] = np.bincount(idx, wts, minlength=n + 1)  # type: ignore[assignment]
     return out
