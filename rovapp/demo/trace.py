@@ -3,6 +3,9 @@
 The :class:`TraceSampler` is a service on the shared clock. It reads the simulator's ground
 truth (never visible to the app) and the app's own topics (mission status, contour class, sonar
 scan) at a fixed rate, and on every new contour classification, into a :class:`Trace`.
+
+A :class:`Trace` grows with the run (it is the evaluation record); for runs of hours, where only
+summary figures matter, :class:`LatencyHistogram` keeps a distribution in constant memory.
 """
 
 from __future__ import annotations
@@ -17,7 +20,7 @@ from rovapp.messages import Topics
 from rovapp.mission import MISSION_STATUS, Phase
 from rovapp.sim.engine import Simulation
 
-__all__ = ["Classification", "Trace", "TraceSample", "TraceSampler"]
+__all__ = ["Classification", "LatencyHistogram", "Trace", "TraceSample", "TraceSampler"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -59,6 +62,89 @@ class Trace:
     samples: list[TraceSample] = field(default_factory=list)
     classifications: list[Classification] = field(default_factory=list)
     angles_deg: tuple[float, ...] = ()
+
+
+class LatencyHistogram:
+    """Distribution of positive durations in constant memory: log-spaced bins.
+
+    A soak adds tens of millions of control-cycle times; a list of them would itself be the
+    memory growth being measured. Bins are ``resolution`` wide relatively, so a quantile is the
+    upper edge of the bin holding that rank, at most ``resolution`` (relative) above the exact
+    nearest-rank value, and clipped into the exact ``[min, max]``. Values below ``lo`` (zero
+    included) share the first bin, values above ``hi`` the last.
+
+    Args:
+        lo: lower edge of the first regular bin (> 0), same unit as the values.
+        hi: upper edge of the last regular bin (> ``lo``).
+        resolution: relative bin width (> 0), e.g. 0.01 for 1 %.
+    """
+
+    __slots__ = ("_counts", "_log_lo", "_log_step", "count", "hi", "lo", "max", "min", "total")
+
+    def __init__(self, lo: float = 1e-7, hi: float = 10.0, resolution: float = 0.01) -> None:
+        if not (lo > 0.0 and hi > lo and resolution > 0.0):
+            msg = f"need 0 < lo < hi and resolution > 0, got lo={lo}, hi={hi}, {resolution=}"
+            raise ValueError(msg)
+        self.lo, self.hi = lo, hi
+        self._log_lo = math.log(lo)
+        self._log_step = math.log1p(resolution)
+        regular = math.ceil((math.log(hi) - self._log_lo) / self._log_step)
+        # [0]: below lo; [1..regular]: regular bins; [regular + 1]: above hi.
+        self._counts = [0] * (regular + 2)
+        self.count = 0
+        self.total = 0.0
+        self.min = math.inf
+        self.max = -math.inf
+
+    def _upper(self, index: int) -> float:
+        if index == 0:
+            return self.lo
+        if index == len(self._counts) - 1:
+            return self.max
+        return math.exp(self._log_lo + index * self._log_step)
+
+    def add(self, value: float) -> None:
+        """Count one value (NaN is ignored: it has no rank)."""
+        if math.isnan(value):
+            return
+        if value < self.lo:
+            index = 0
+        elif value >= self.hi:
+            index = len(self._counts) - 1
+        else:
+            index = 1 + int((math.log(value) - self._log_lo) / self._log_step)
+            index = min(index, len(self._counts) - 2)  # rounding at the top edge
+        self._counts[index] += 1
+        self.count += 1
+        self.total += value
+        self.min = min(self.min, value)
+        self.max = max(self.max, value)
+
+    @property
+    def mean(self) -> float:
+        """Exact mean of the values added (NaN when empty)."""
+        return self.total / self.count if self.count else math.nan
+
+    def quantile(self, q: float) -> float:
+        """Nearest-rank ``q``-quantile, ``0 <= q <= 1`` (NaN when empty); 0 gives the exact min.
+
+        Raises:
+            ValueError: ``q`` outside [0, 1].
+        """
+        if not 0.0 <= q <= 1.0:
+            msg = f"quantile must be within [0, 1], got {q}"
+            raise ValueError(msg)
+        if not self.count:
+            return math.nan
+        if q == 0.0:
+            return self.min
+        rank = max(1, math.ceil(q * self.count))
+        seen = 0
+        for index, n in enumerate(self._counts):
+            seen += n
+            if seen >= rank:
+                return min(self.max, max(self.min, self._upper(index)))
+        return self.max  # pragma: no cover - the counts sum to count
 
 
 class TraceSampler:
