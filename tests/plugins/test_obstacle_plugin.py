@@ -69,5 +69,7 @@ async def test_climbs_over_the_box_only_with_the_plugin(
         assert y_end > box_y + 0.45  # the whole hull is past the box
         assert min(depths_near_box) < variants.OBSTACLE_TOP_M - 0.2  # by going over it
     else:
-        assert result.summary["collisions"] > 0
-        assert y_end < box_y  # stopped by it
+        assert result.summary["collisions"] > 0  # it runs into the box ...
+        # ... and never over it: near the box it stays below the box's top (the mission may
+        # then take the box's face for a corner and turn along it, which is no avoidance).
+        assert min(depths_near_box) > variants.OBSTACLE_TOP_M
