@@ -209,16 +209,55 @@ class SafetyConfig(StrictModel):
     )
     max_depth_m: float = Field(3.0, gt=0, le=300, description="depth limit")
     min_wall_distance_m: float = Field(
-        0.31,
+        0.45,
         ge=0,
         le=10,
-        description="closest sonar range allowed (0: off); the sonar blanks below 0.3 m",
+        description="the followed wall nearer than this (0: off), by the sonar's side beams and"
+        " the Ping1D; following at d_w = 0.65 m they read ~0.82 / 0.65 m, and it is clear of the"
+        " Ping360's 0.3 m blanking (inside it: a phantom double echo, 0.30-0.51 m measured)",
     )
     wall_hold_s: float = Field(
-        5.0,
+        1.0,
         ge=0,
         le=60,
-        description="that close for this long (corners bring single scans to 0.30 m)",
+        description="that close for this long: longer than single close scans (glints, <= 0.2"
+        " s), short enough to catch a push before it ends (the scenario: 1.4 s from 0.45 m)",
+    )
+    wall_clear_margin_m: float = Field(
+        0.15,
+        ge=0,
+        le=10,
+        description="sonar hysteresis: a close episode (and its hold) lasts until the side beams"
+        " read this far past min_wall_distance_m — past the phantom of the 0.3 m blanking (up to"
+        " 2 x 0.3 m); the Ping1D has no phantom and clears 0.05 m past it",
+    )
+    wall_beam_tolerance_deg: float = Field(
+        10.0,
+        ge=0,
+        le=90,
+        description="sonar beams this close to perpendicular (180°) count: 180° and 172° by"
+        " default; the forward ones see the next wall at corners (the mission's front net)",
+    )
+    wall_max_age_s: float = Field(
+        0.5,
+        gt=0,
+        le=10,
+        description="a sonar scan or Ping1D reading older than this does not count (5 Hz scans)",
+    )
+    wall_turn_deg: float = Field(
+        20.0,
+        gt=0,
+        le=180,
+        description="readings while the heading swung more than this within wall_turn_window_s"
+        " do not count: a corner turn brings the next wall into the side beams, down to ~0.3 m"
+        " for ~3 s, receding (the pushed vehicle swings ~10-13°)",
+    )
+    wall_turn_window_s: float = Field(
+        3.0,
+        gt=0,
+        le=60,
+        description="the window of wall_turn_deg, s: long enough that the heading settling out"
+        " of a turn (still receding from the new wall) does not count as steady",
     )
     surface_heave: float = Field(
         0.5, gt=0, le=1, description="climb command of the surface reaction (of full stick)"

@@ -3,8 +3,9 @@
 It runs in the app's control stage (started once every driver is ready) at ``rate_hz``. Each
 cycle it judges the four sensor topics (:class:`~rovapp.safety.watch.SensorWatch`), the
 autopilot link and HEARTBEAT (link lost, reboot: disarmed or mode changed behind our back),
-SYS_STATUS (leak), depth (limit), the sonar (wall too close) and the thrusters (a dead one, from
-SERVO_OUTPUT_RAW against ATTITUDE: :mod:`~rovapp.safety.thrusters`), then sets the reaction:
+SYS_STATUS (leak), depth (limit), the followed wall (too close: sonar and Ping1D) and the
+thrusters (a dead one, from SERVO_OUTPUT_RAW against ATTITUDE: :mod:`~rovapp.safety.thrusters`),
+then sets the reaction:
 
 * the output gate (:class:`~rovapp.safety.gate.SafetyGate`: pass / neutral / surface) — reaches
   the autopilot on the output stage's next frame;
@@ -56,7 +57,10 @@ _STATUS_PERIOD_S = 1.0
 _EVENTS_KEPT = 1000
 #: Health records name drivers by their config table; the watches by what they measure.
 _HEALTH_NAMES = {"compass": "heading"}
-_WALL_HYSTERESIS_M = 0.05
+_HEADINGS_KEPT = 4096
+#: The Ping1D's wall-check hysteresis: no phantom to ride through (it reports nothing inside
+#: its blind zone), and its normal readings sit just above the sonar's wider band.
+_PING1D_HYSTERESIS_M = 0.05
 
 
 class SupervisedLink(Protocol):
@@ -169,6 +173,8 @@ class SafetySupervisor:
         self._seen_armed = False
         self._leak = False
         self._close_since: float | None = None
+        # (stamp, degrees) of the wall check's turn window; bounded in case nobody prunes it.
+        self._headings: deque[tuple[float, float]] = deque(maxlen=_HEADINGS_KEPT)
         self._last_status = -math.inf
         self._disarm_task: asyncio.Task[None] | None = None
 
@@ -266,6 +272,9 @@ class SafetySupervisor:
                     value = tuple(msg.ranges_m)
                 elif name == "heading":
                     value = msg.heading_deg
+                    deg = float(msg.heading_deg)
+                    if math.isfinite(deg) and self.config.min_wall_distance_m > 0:
+                        self._headings.append((msg.stamp, deg))
                 else:
                     value = msg.depth_m
                 self.watches[name].offer(value, msg.stamp)
@@ -324,25 +333,70 @@ class SafetySupervisor:
         if depth is not None and depth.depth_m > c.max_depth_m:
             found[("depth_limit", "depth")] = (r.depth_limit, f"{depth.depth_m:.2f} m")
         if c.min_wall_distance_m > 0:
-            closest = self._closest_wall()
-            limit = c.min_wall_distance_m
-            if ("wall_too_close", "sonar") in self.active:
-                limit += _WALL_HYSTERESIS_M  # clear only well clear of the threshold
-            if closest is None or closest >= limit:
-                self._close_since = None
-            else:
-                if self._close_since is None:
-                    self._close_since = now
-                if now - self._close_since >= c.wall_hold_s:
-                    found[("wall_too_close", "sonar")] = (r.wall_too_close, f"{closest:.2f} m")
+            self._check_wall(found, now)
 
-    def _closest_wall(self) -> float | None:
+    def _check_wall(self, found: dict[tuple[str, str], tuple[FaultRule, str]], now: float) -> None:
+        """Wall too close: the followed wall nearer than ``min_wall_distance_m``, ``wall_hold_s``.
+
+        Two things keep this honest. The Ping360 blanks below 0.3 m and, with the wall inside
+        that, reports the wall-vehicle-wall echo (twice the distance: up to ~0.6 m): so a close
+        episode starts below the threshold and, on the sonar, lasts until the range is
+        ``wall_clear_margin_m`` past it — a phantom above the threshold neither restarts the
+        hold nor clears the fault. (The Ping1D reports nothing inside its blind zone, and reads
+        0.17 m less than the sonar, so its normal 0.5-0.7 m must not hold an episode: it clears
+        at the plain hysteresis.) And a corner turn swings the next wall into the side beams,
+        close by design of the corner (the mission's front-distance net turns at
+        ``front_stop_m``) and receding as the wall-distance behaviour takes over: readings
+        taken while the heading swung more than ``wall_turn_deg`` within ``wall_turn_window_s``
+        do not count.
+        """
+        c, r = self.config, self.config.reactions
+        ranges = self._wall_ranges(now)
+        turning = self._heading_swing(now) > c.wall_turn_deg
+        near = [(d, what) for d, what, clear in ranges if d < clear]
+        if turning or not near:
+            self._close_since = None
+            return
+        if self._close_since is None:
+            if not any(d < c.min_wall_distance_m for d, _ in near):
+                return  # in a hysteresis band, but no close episode to continue
+            self._close_since = now
+        if now - self._close_since >= c.wall_hold_s:
+            d, what = min(near, key=lambda x: x[0])  # ties: the first (180°)
+            found[("wall_too_close", "wall")] = (r.wall_too_close, f"{d:.2f} m ({what})")
+
+    def _wall_ranges(self, now: float) -> list[tuple[float, str, float]]:
+        """Fresh ranges to the followed wall: (metres, what measured it, its clear level).
+
+        The sonar beams within ``wall_beam_tolerance_deg`` of perpendicular (180°) and the
+        Ping1D (its beam looks at the followed wall); the forward beams see the next wall at
+        corners, which is the mission's front-distance net's business.
+        """
+        c = self.config
+        sonar_clear = c.min_wall_distance_m + c.wall_clear_margin_m
+        seen: list[tuple[float, str, float]] = []
         scan = self.bus.last(Topics.SONAR)
-        stale = self.config.sensors.sonar.stale_s
-        if scan is None or self.bus.is_stale(Topics.SONAR, stale):
-            return None
-        finite = [d for d in scan.ranges_m if math.isfinite(d) and d >= 0]
-        return min(finite, default=None)
+        if scan is not None and now - scan.stamp <= c.wall_max_age_s:
+            seen += [
+                (d, f"sonar {a:g}°", sonar_clear)
+                for a, d in zip(scan.angles_deg, scan.ranges_m, strict=False)
+                if abs(a - 180.0) <= c.wall_beam_tolerance_deg and math.isfinite(d) and d >= 0
+            ]
+        ping = self.bus.last(Topics.PING1D)
+        fresh = ping is not None and now - ping.stamp <= c.wall_max_age_s
+        if ping is not None and fresh and math.isfinite(ping.distance_m) and ping.distance_m >= 0:
+            seen.append((ping.distance_m, "ping1d", c.min_wall_distance_m + _PING1D_HYSTERESIS_M))
+        return seen
+
+    def _heading_swing(self, now: float) -> float:
+        """Largest heading change, degrees, between now and any reading in the turn window."""
+        window = self.config.wall_turn_window_s
+        while self._headings and self._headings[0][0] < now - window:
+            self._headings.popleft()
+        if not self._headings:
+            return 0.0
+        last = self._headings[-1][1]
+        return max(abs((last - h + 180.0) % 360.0 - 180.0) for _, h in self._headings)
 
     # -- transitions and reactions ------------------------------------------------------------
     def _transition(self, found: dict[tuple[str, str], tuple[FaultRule, str]], now: float) -> None:

@@ -3,15 +3,15 @@
 Shared by ``tests/faults`` (one scenario per test) and ``bench/failsafe_table.py`` (all of them,
 writing ``docs/failsafes.md``). Each scenario runs the full app against the simulator in
 lockstep (:func:`rovapp.demo.lockstep.run_lockstep`), injects its faults on the sim side
-(:mod:`rovapp.sim.faults`) — or, for *wall too close*, a bad wall-distance reference that drives
-the vehicle at the wall — and samples what the **simulated autopilot received** every
+(:mod:`rovapp.sim.faults`; for *wall too close*, a sideways push onto the followed wall, with
+the shipped ``[safety]`` policy) and samples what the **simulated autopilot received** every
 :data:`STEP_S`: its RC channels, armed state and mode. The reaction time is measured from the
 fault's onset (for the wall: the first sample where the simulator's true sonar-to-wall distance
 is below ``[safety] min_wall_distance_m``) to the first sample showing the expected reaction.
 
 ``python -m rovapp.sim.fault_scenarios --false-alarms 0-9`` runs whole fault-free missions
-(seeded starts) and counts the failsafe events they raise, per kind (the thruster detector's
-false-alarm figure).
+(seeded starts) and counts the failsafe events they raise, per kind (the false-alarm figures of
+the thruster detector and of the wall check).
 """
 
 from __future__ import annotations
@@ -30,6 +30,7 @@ from rovapp.config import parse_config
 from rovapp.demo import variants
 from rovapp.demo.lockstep import run_lockstep
 from rovapp.logs import configure_logging
+from rovapp.safety.config import SafetyConfig
 from rovapp.safety.supervisor import SafetySupervisor
 from rovapp.sim.faults import Fault, FaultInjector
 
@@ -249,8 +250,9 @@ _ROLL_BOUND = 1.0 + 2.0 + 0.1 + _REACT
 # A dead horizontal shows only in turns: the mission's next turn (corner or scan) plus
 # yaw_samples turn samples at the SERVO_OUTPUT_RAW rate (5 Hz).
 _TURN_BOUND = 30.0
-_WALL_M = 0.45  # the wall scenario's [safety] min_wall_distance_m
-_WALL_HOLD = 1.0  # ... and wall_hold_s
+# The wall scenario runs the shipped policy (config.toml's [safety] is SafetyConfig's defaults):
+_WALL_M = SafetyConfig().min_wall_distance_m  # its onset
+_WALL_HOLD = SafetyConfig().wall_hold_s
 # wall_hold_s, one sonar sector sweep (about 1 s) and the reaction.
 _WALL_BOUND = _WALL_HOLD + 1.0 + _REACT
 
@@ -398,11 +400,7 @@ SCENARIOS: tuple[Scenario, ...] = (
         expect="neutral",
         bound_s=_WALL_BOUND,
         fault="wall_too_close",
-        # The shipped 0.31 m is the Ping360's 0.3 m blanking floor: a vehicle pushed onto the
-        # wall crosses it in well under a second and then reads a phantom ~0.4 m (the wall is
-        # inside the blind zone), so that policy only catches a vehicle parked at the floor.
-        # This run uses a distance the sonar can see, and a hold shorter than the crossing.
-        overrides={"safety.min_wall_distance_m": _WALL_M, "safety.wall_hold_s": _WALL_HOLD},
+        # The shipped policy, no overrides (the onset below must match it).
         run_s=ONSET_S + 20.0,
         closer_than_m=_WALL_M,
     ),
@@ -423,6 +421,7 @@ def scenario(name: str) -> Scenario:
 
 def format_table(results: Sequence[ScenarioResult]) -> str:
     """``docs/failsafes.md``: scenario → expected reaction → measured time → pass."""
+    w = SafetyConfig()  # the shipped [safety] policy (config.toml's values are its defaults)
     lines = [
         "# Failsafe scenarios",
         "",
@@ -464,14 +463,28 @@ def format_table(results: Sequence[ScenarioResult]) -> str:
         "test needs steady turns: the `pid` variant turns in sub-second bursts, and there it",
         "judges nothing (no false alarm, and no detection either).",
         "",
-        "*Wall too close* drives the vehicle onto the followed wall with a sideways push (lateral",
-        "thrust added on the simulator side) and measures from the moment its true",
-        "sonar-to-wall distance is below the scenario's safety distance. That run uses 0.45 m",
-        "and a 1 s hold, not the shipped 0.31 m / 5 s: 0.31 m is the Ping360's 0.3 m blanking",
-        "floor, which a pushed vehicle crosses in well under a second, and inside it the sonar",
-        "reports a phantom ~0.4 m — so the shipped policy catches only a vehicle parked at the",
-        "floor. Other failsafes in the rows above (e.g. `hold_timeout` after a hold at the wall,",
-        "`wall_too_close` while holding near a wall) are reported as they happened.",
+        f"*Wall too close* (`[safety] min_wall_distance_m = {w.min_wall_distance_m:g}`,",
+        f"`wall_hold_s = {w.wall_hold_s:g}`, the shipped policy) drives the vehicle onto the",
+        "followed wall with a sideways push (lateral thrust added on the simulator side) and",
+        "measures from the moment its true sonar-to-wall distance is below that distance. The",
+        "check takes the nearest fresh range to the followed wall: the sonar beams within",
+        f"{w.wall_beam_tolerance_deg:g}° of perpendicular (180°, 172°) and the Ping1D; the",
+        "forward beams see the next wall at corners, which is the mission's front-distance",
+        f"net's business. {w.min_wall_distance_m:g} m is well clear of the Ping360's 0.3 m",
+        "blanking (the mission follows at d_w = 0.65 m on the Ping1D, ~0.82 m on the sonar).",
+        "Inside the blanking the sonar reports the wall-vehicle-wall echo, a phantom of",
+        "0.30-0.51 m in this push (`tests/faults/test_injector.py`), so a close episode lasts",
+        f"until the side beams read {w.wall_clear_margin_m:g} m past the threshold (above any",
+        "phantom of a 0.3 m blind zone; the Ping1D, which has none, 0.05 m): the phantom",
+        f"neither restarts the {w.wall_hold_s:g} s hold nor clears the fault. A corner turn",
+        "brings the next wall to ~0.3-0.4 m of the side beams for ~3 s, receding: readings",
+        f"while the heading swung more than {w.wall_turn_deg:g}° within",
+        f"{w.wall_turn_window_s:g} s do not count (the pushed vehicle swings up to 13°). The",
+        "Ping1D's own blind zone (0.5 m in the simulator) lies above the threshold, so in the",
+        "simulator the sonar alone sees the push. Other failsafes in",
+        "the rows above are reported as they happened: e.g. `hold_timeout` after a hold at the",
+        "wall, and `wall_too_close` after a `surface` reaction, whose fixed climb has no lateral",
+        "control and lets the vehicle drift onto the wall it was following.",
     ]
     return "\n".join(lines) + "\n"
 
@@ -571,7 +584,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         )
     print(
         f"{len(args.false_alarms)} runs, {sim_s:.0f} s simulated:"
-        f" thruster_fault {total['thruster_fault']}, all failsafes {dict(total) or 'none'}"
+        f" thruster_fault {total['thruster_fault']}, wall_too_close {total['wall_too_close']},"
+        f" all failsafes {dict(total) or 'none'}"
     )
     return 0
 

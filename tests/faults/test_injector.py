@@ -9,6 +9,7 @@ from rovapp.config import parse_config
 from rovapp.demo import variants
 from rovapp.demo.lockstep import run_lockstep
 from rovapp.messages import Topics
+from rovapp.safety.supervisor import SafetySupervisor
 from rovapp.sim.faults import Fault, FaultInjector
 
 
@@ -38,20 +39,35 @@ async def test_dead_thruster_and_muted_device_act_on_the_sim_side(
 async def test_push_drives_the_vehicle_into_the_sonar_blind_zone(
     shipped_config: dict[str, Any],
 ) -> None:
-    """The push reaches the wall; inside the 0.3 m blanking the sonar reads a phantom range."""
+    """The push reaches the wall; inside the 0.3 m blanking the sonar reads a phantom range.
+
+    What the shipped wall check relies on: the phantom (the wall-vehicle-wall echo) on the
+    perpendicular beams sometimes rises above ``min_wall_distance_m`` — a plain threshold would
+    end the close episode there — but stays below the clear level (``wall_clear_margin_m``
+    past it), so the episode and its hold go on; and the shipped policy does report it.
+    """
     data = shipped_config
     loaded = parse_config(variants.apply(data, variants.start_overrides(2, data)), "config.toml")
+    safety = loaded.root.safety
     injector = FaultInjector([Fault("push", "port", 20.0)], seed=1)
-    seen: list[tuple[float, float, float]] = []  # time, true wall distance, closest sonar range
+    seen: list[tuple[float, float, float]] = []  # time, true wall distance, side-beam range
 
     def on_step(now: float, runner: Any, app: Any) -> None:
         injector.step(now, runner, app)
         scan = app.bus.last(Topics.SONAR)
         if scan is not None and now >= 20.0:
-            finite = [r for r in scan.ranges_m if math.isfinite(r)]
-            seen.append((now, runner.sim.truth().wall_distance_m, min(finite, default=math.nan)))
+            side = [
+                r
+                for a, r in zip(scan.angles_deg, scan.ranges_m, strict=True)
+                if abs(a - 180.0) <= safety.wall_beam_tolerance_deg and math.isfinite(r)
+            ]
+            seen.append((now, runner.sim.truth().wall_distance_m, min(side, default=math.nan)))
 
-    await run_lockstep(loaded, max_sim_s=40.0, step_s=0.1, on_step=on_step)
-    blind = [(w, r) for t, w, r in seen if w < 0.25]
+    result = await run_lockstep(loaded, max_sim_s=40.0, step_s=0.1, on_step=on_step)
+    blind = [r for _, w, r in seen if w < 0.25]
     assert len(blind) > 20  # pushed well inside the blanking range for seconds
-    assert all(not r < 0.3 for _, r in blind)  # ... and the sonar never reads it that close
+    assert all(not r < 0.3 for r in blind)  # ... and the sonar never reads it that close
+    assert any(r >= safety.min_wall_distance_m for r in blind)  # a phantom past the threshold
+    assert all(r < safety.min_wall_distance_m + safety.wall_clear_margin_m for r in blind)
+    supervisor = next(s for s in result.app.parts.control if isinstance(s, SafetySupervisor))
+    assert "wall_too_close" in {e.fault for e in supervisor.events if e.active}

@@ -6,7 +6,14 @@ from typing import Any
 
 import pytest
 
-from rovapp.sim.fault_scenarios import SCENARIOS, ScenarioResult, false_alarm_run, run_scenario
+from rovapp.safety.config import SafetyConfig
+from rovapp.sim.fault_scenarios import (
+    SCENARIOS,
+    ScenarioResult,
+    false_alarm_run,
+    run_scenario,
+    scenario,
+)
 
 
 @pytest.mark.parametrize("sc", SCENARIOS, ids=[sc.name for sc in SCENARIOS])
@@ -38,3 +45,14 @@ async def test_a_fault_free_mission_raises_no_failsafe(shipped_config: dict[str,
     assert summary["turn_samples"] >= 10  # the horizontal test judged real turns ...
     assert summary["lowest_authority"] > 0.92  # ... all healthy (threshold yaw_authority_min)
     assert summary["highest_roll_s"] < 0.5  # the vertical test never came near roll_hold_s
+
+
+def test_the_wall_scenario_runs_the_shipped_policy(shipped_config: dict[str, Any]) -> None:
+    """No overrides, and its onset (and docs/failsafes.md) use config.toml's wall policy."""
+    sc = scenario("wall_too_close")
+    assert not sc.overrides
+    shipped = SafetyConfig.model_validate(shipped_config["safety"])
+    keys = [k for k in SafetyConfig.model_fields if "wall" in k]
+    assert len(keys) >= 7
+    assert {k: getattr(shipped, k) for k in keys} == {k: getattr(SafetyConfig(), k) for k in keys}
+    assert sc.closer_than_m == shipped.min_wall_distance_m

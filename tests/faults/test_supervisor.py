@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import asyncio
 import math
+from typing import Any
 
 from rovapp.bus import Bus
 from rovapp.clock import VirtualClock
@@ -49,17 +50,29 @@ class Rig:
         )
         self.sup.start(0.0)
 
-    def feed(self, t: float, *, sonar: float = 0.65, depth: float = 1.0) -> None:
-        """Healthy readings of every sensor at ``t``."""
+    def feed(
+        self,
+        t: float,
+        *,
+        sonar: float | tuple[float, ...] = 0.82,
+        ping: float = 0.65,
+        ping_t: float | None = None,
+        heading: float | None = None,
+        depth: float = 1.0,
+    ) -> None:
+        """Healthy readings of every sensor at ``t`` (a scalar ``sonar``: every beam)."""
+        ranges = sonar if isinstance(sonar, tuple) else (sonar,) * 5
         self.link.beat(t, armed=True)
-        self.bus.publish(Topics.PING1D, RangeReading(t, 0.65 + 0.001 * math.sin(t), 0.9))
-        self.bus.publish(Topics.SONAR, SonarScan(t, ANGLES, (sonar,) * 5, (1.0,) * 5))
-        self.bus.publish(Topics.HEADING, HeadingReading(t, 90.0 + math.sin(t), "compass"))
+        ping_t = t if ping_t is None else ping_t
+        self.bus.publish(Topics.PING1D, RangeReading(ping_t, ping + 0.001 * math.sin(t), 0.9))
+        self.bus.publish(Topics.SONAR, SonarScan(t, ANGLES, ranges, (1.0,) * 5))
+        deg = 90.0 + math.sin(t) if heading is None else heading % 360.0
+        self.bus.publish(Topics.HEADING, HeadingReading(t, deg, "compass"))
         self.bus.publish(
             Topics.DEPTH, DepthReading(t, depth + 0.001 * math.sin(t), 1.1e5, 15.0, "bar30")
         )
 
-    def run(self, t0: float, t1: float, **kw: float) -> None:
+    def run(self, t0: float, t1: float, **kw: Any) -> None:
         t = t0
         while t <= t1 + 1e-9:
             self.feed(t, **kw)
@@ -77,15 +90,94 @@ def test_healthy_readings_raise_nothing() -> None:
 def test_wall_too_close_holds_only_after_wall_hold_s_and_resumes() -> None:
     rig = Rig()
     rig.run(0.0, 1.0)
-    rig.run(1.05, 5.9, sonar=0.30)  # 4.85 s close: not yet
+    rig.run(1.05, 1.95, sonar=0.40)  # 0.9 s closer than 0.45 m: not yet
     assert not rig.sup.events
-    rig.run(5.95, 6.5, sonar=0.30)
-    assert [e.fault for e in rig.sup.events] == ["wall_too_close"]
+    rig.run(2.0, 2.5, sonar=0.40)
+    assert [(e.fault, e.source) for e in rig.sup.events] == [("wall_too_close", "wall")]
+    assert rig.sup.events[0].detail == "0.40 m (sonar 180°)"
     assert rig.gate.mode is GateMode.NEUTRAL and rig.mission.held
-    rig.run(6.55, 7.0, sonar=0.35)  # hysteresis: 0.31 + 0.05 not yet clear
+    rig.run(2.55, 3.0, sonar=0.55)  # hysteresis: 0.45 + 0.15 not yet clear
     assert rig.mission.held
-    rig.run(7.05, 8.0, sonar=0.60)
+    rig.run(3.05, 4.0, sonar=0.65)
     assert rig.gate.mode is GateMode.PASS and rig.mission.calls == ["hold", "resume"]
+
+
+def test_only_the_beams_on_the_followed_wall_count() -> None:
+    """Forward beams at the next wall (a corner) are the mission's front net's, not ours."""
+    rig = Rig()
+    rig.run(0.0, 5.0, sonar=(0.82, 0.83, 0.30, 0.30, 0.30))
+    assert not rig.sup.events
+    rig.run(5.05, 7.0, sonar=(0.82, 0.40, 0.30, 0.30, 0.30))  # 172° is within 10° of 180°
+    assert [e.fault for e in rig.sup.events] == ["wall_too_close"]
+    assert rig.sup.events[0].detail == "0.40 m (sonar 172°)"
+
+
+def test_the_ping1d_counts_while_fresh() -> None:
+    rig = Rig()
+    rig.run(0.0, 3.0, ping=0.40)
+    assert [e.detail for e in rig.sup.events] == ["0.40 m (ping1d)"]
+    rig = Rig()
+    rig.run(0.0, 1.9, ping=0.40, ping_t=0.0)  # one reading at 0 s, never refreshed
+    assert "wall_too_close" not in {e.fault for e in rig.sup.events}
+
+
+def test_a_glint_then_a_normal_ping1d_is_no_episode() -> None:
+    """One close sonar scan, then the Ping1D at its usual ~0.55 m (0.17 m short of the sonar).
+
+    The Ping1D has no phantom: its band is the plain 0.05 m, so it does not carry the episode
+    (found by an obstacle-variant mission).
+    """
+    rig = Rig()
+    rig.run(0.0, 1.0, ping=0.55)
+    rig.run(1.05, 1.2, sonar=0.42, ping=0.55)
+    rig.run(1.25, 4.0, sonar=0.70, ping=0.55)
+    assert not rig.sup.events
+    rig.run(4.05, 4.2, sonar=0.42, ping=0.48)
+    rig.run(4.25, 5.5, sonar=0.70, ping=0.48)  # ... but a Ping1D within ITS band does
+    assert [e.detail for e in rig.sup.events] == ["0.48 m (ping1d)"]
+
+
+def test_a_blind_zone_phantom_does_not_restart_the_hold() -> None:
+    """Inside the sonar's blanking the wall reads ~0.45-0.6 m: within the hysteresis band."""
+    rig = Rig()
+    rig.run(0.0, 1.0)
+    rig.run(1.05, 1.5, sonar=0.35)
+    rig.run(1.55, 1.85, sonar=0.52)  # phantom: not closer than 0.45, not clear of 0.60
+    rig.run(1.9, 2.1, sonar=0.40)
+    # 1.0 s after the first close reading (one 50 ms cycle of float slack)
+    assert [e.fault for e in rig.sup.events] == ["wall_too_close"]
+    assert 2.05 - 1e-6 <= rig.sup.events[0].stamp <= 2.1 + 1e-6
+    rig = Rig()
+    rig.run(0.0, 1.0)
+    rig.run(1.05, 1.5, sonar=0.35)
+    rig.run(1.55, 2.2, sonar=0.48)  # the episode lasts through the band
+    assert [e.detail for e in rig.sup.events] == ["0.48 m (sonar 180°)"]
+    rig = Rig()
+    rig.run(0.0, 3.0, sonar=0.48)  # the band alone starts nothing
+    assert not rig.sup.events
+    rig = Rig()
+    rig.run(0.0, 1.0)
+    rig.run(1.05, 1.5, sonar=0.35)
+    rig.run(1.55, 1.6, sonar=0.62)  # clear: the hold starts again
+    rig.run(1.65, 2.6, sonar=0.40)
+    assert not rig.sup.events
+
+
+def test_readings_while_turning_do_not_count() -> None:
+    """A corner turn swings the next wall into the side beams; they count once steady."""
+    rig = Rig()
+    rig.run(0.0, 1.0)
+    t = 1.05
+    while t <= 4.0 + 1e-9:  # a 45 °/s turn with the wall at 0.35 m
+        rig.feed(t, sonar=0.35, heading=90.0 + 45.0 * (t - 1.0))
+        rig.sup.check(t)
+        t += 0.05
+    assert not rig.sup.events
+    rig.run(4.05, 8.5, sonar=0.35, heading=225.0)  # steady: the 3 s window, then the 1 s hold
+    assert [e.fault for e in rig.sup.events] == ["wall_too_close"]
+    # At most 20° of swing in the last 3 s from 6.56 s (the heading 3 s before reached 205°),
+    # then 1 s of hold.
+    assert 7.5 <= rig.sup.events[0].stamp <= 7.7
 
 
 def test_leak_surfaces_and_latches() -> None:
@@ -173,7 +265,7 @@ def test_rejected_no_echo_replies_are_life_but_bad_values_are_not() -> None:
 def test_a_hold_that_never_ends_aborts_after_hold_max_s() -> None:
     rig = Rig()
     rig.run(0.0, 1.0)
-    rig.run(1.05, 17.0, sonar=0.30)  # held at the wall from 6 s; still there at 16 s
+    rig.run(1.05, 17.0, sonar=0.30)  # held at the wall from 2 s; still there at 12 s
     kinds = [e.fault for e in rig.sup.events if e.active]
     assert kinds == ["wall_too_close", "hold_timeout"]
     assert rig.mission.aborted and rig.sup.reaction() is Reaction.ABORT
