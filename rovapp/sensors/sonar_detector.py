@@ -24,7 +24,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-import numpy.typing as npt
 from pydantic import Field
 
 from rovapp.models import StrictModel
@@ -89,11 +88,6 @@ def transmit_duration_us(sample_period_ticks: int, range_m: float, speed_of_soun
     return round(min(max(duration, 5.0), 500.0, 64.0 * period_us))
 
 
-def _histogram_median(counts: npt.NDArray[np.intp], n: int) -> float:
-    """Median (the lower one for even ``n``) of values given by their histogram."""
-    return float(np.searchsorted(np.cumsum(counts), (n + 1) // 2))
-
-
 def detect_wall(
     profile: bytes, sample_period_ticks: int, speed_of_sound: float, config: DetectorConfig
 ) -> Detection:
@@ -102,30 +96,44 @@ def detect_wall(
     spacing = sample_spacing_m(sample_period_ticks, speed_of_sound)
     start = math.ceil(config.blanking_m / spacing) if spacing > 0 else 0
     rest = x[start:]
-    if rest.size < 3:
+    n = rest.size
+    if n < 3:
         return Detection(math.nan, 0.0, math.nan, math.nan)
-    # intensities are bytes: medians from a 256-bin histogram, O(n) and no sort
-    floor = _histogram_median(np.bincount(rest, minlength=256), rest.size)
-    deviation = np.abs(rest.astype(np.int16) - int(floor))
-    spread = 1.4826 * _histogram_median(np.bincount(deviation, minlength=256), rest.size)
+    # Intensities are bytes: both medians come from one 256-bin histogram, O(n) and no sort.
+    # This runs on the vehicle for every ping, so past the one bincount over the profile all
+    # the work is on the 256 bins (the plain form, in tests/sensors/test_detector_fast_path.py,
+    # made a second pass over the samples for the deviations; the results are the same).
+    counts = np.bincount(rest, minlength=256)
+    cum = counts.cumsum()
+    half = (n + 1) // 2  # the lower median for even n
+    f = int(cum.searchsorted(half))
+    floor = float(f)
+    # Histogram of |v - floor|: bin d holds the counts of floor + d and floor - d.
+    dev = np.zeros(256, dtype=counts.dtype)
+    dev[: 256 - f] = counts[f:]
+    dev[1 : f + 1] += counts[:f][::-1]
+    spread = 1.4826 * float(dev.cumsum().searchsorted(half))
     excess = max(config.k_sigma * spread, config.min_excess)
     threshold = floor + excess
-    above = np.flatnonzero(rest >= threshold)
-    if above.size == 0:
+    # Samples are integers, so "at or above the threshold" is "at least its ceiling"; the
+    # histogram says whether there is one before the samples are scanned for it.
+    least = math.ceil(threshold)  # >= 1: min_excess >= 1
+    if least > 255 or cum[255] == cum[least - 1]:
         return Detection(math.nan, 0.0, floor, threshold)
-    first = int(above[0])
-    window = rest[first : first + config.peak_window + 1]
+    first = int((rest >= least).argmax())
     # the first local maximum of this return (not the window's global one: a later, stronger
-    # return behind the wall must not win)
+    # return behind the wall must not win); scalar reads from a memoryview, not numpy
+    v = memoryview(profile).cast("B")[start:]
+    end = min(first + config.peak_window + 1, n)
     peak = first
-    while peak + 1 < first + window.size and rest[peak + 1] >= rest[peak]:
+    while peak + 1 < end and v[peak + 1] >= v[peak]:
         peak += 1
     offset = 0.0
-    if 0 < peak < rest.size - 1:
-        a, b, c = float(rest[peak - 1]), float(rest[peak]), float(rest[peak + 1])
+    if 0 < peak < n - 1:
+        a, b, c = float(v[peak - 1]), float(v[peak]), float(v[peak + 1])
         denom = a - 2.0 * b + c
         if denom < 0.0:
             offset = max(-0.5, min(0.5, 0.5 * (a - c) / denom))
     index = start + peak + offset
-    confidence = min(1.0, 0.5 + 0.5 * (float(rest[peak]) - threshold) / excess)
+    confidence = min(1.0, 0.5 + 0.5 * (float(v[peak]) - threshold) / excess)
     return Detection(index * spacing, confidence, floor, threshold)

@@ -10,7 +10,6 @@ attached transports (UDP/TCP servers and :class:`MemoryDatagramPair` pipes).
 from __future__ import annotations
 
 import asyncio
-import contextlib
 import math
 import time
 from array import array
@@ -285,9 +284,11 @@ class _SendTo:
         self._end = end
 
     def deliver(self, data: bytes) -> None:
-        # the app closed its end: datagrams are lost, as on a closed socket
-        with contextlib.suppress(ConnectionError):
+        # try/except, not contextlib.suppress: this runs for every datagram the sim sends
+        try:  # noqa: SIM105
             self._end.send_nowait(data)
+        except ConnectionError:
+            pass  # the app closed its end: datagrams are lost, as on a closed socket
 
 
 def _signing(ep: EndpointsConfig, boot_time: float) -> AutopilotSigning | None:

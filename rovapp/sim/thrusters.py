@@ -68,7 +68,7 @@ class T200Curve:
             clamped outside that span.
     """
 
-    __slots__ = ("_table", "voltage_v")
+    __slots__ = ("_last", "_table", "voltage_v")
 
     def __init__(self, voltage_v: float) -> None:
         volts = sorted(THRUST_KGF_BY_VOLTAGE)
@@ -79,18 +79,18 @@ class T200Curve:
         f = 0.0 if hi == lo else (v - volts[lo]) / (volts[hi] - volts[lo])
         self.voltage_v = voltage_v
         self._table = tuple(KGF_TO_N * (x + f * (y - x)) for x, y in zip(a, b, strict=True))
+        self._last = len(self._table) - 1
 
     def thrust_n(self, pwm_us: float) -> float:
         """Steady-state thrust in newtons along the thruster's positive axis."""
         pos = (pwm_us - PWM_START_US) / PWM_STEP_US
-        last = len(self._table) - 1
+        t = self._table
         if pos <= 0.0:
-            return self._table[0]
-        if pos >= last:
-            return self._table[last]
+            return t[0]
+        if pos >= self._last:
+            return t[self._last]
         i = int(pos)
         f = pos - i
-        t = self._table
         return t[i] + f * (t[i + 1] - t[i])
 
 
@@ -127,7 +127,7 @@ class ThrusterBank:
         self._reversed = tuple(i + 1 in reversed_motors for i in range(6))
         self.pwm_limits_us = pwm_limits_us
         self._pwm = [1500.0] * 6
-        self._target = [0.0] * 6
+        self._target: list[float] = []  # filled by _retarget below
         self._thrust = [0.0] * 6
         # Wrench per newton of each thruster: (F, r × F) in body FRD.
         rows = []
@@ -136,6 +136,7 @@ class ThrusterBank:
         ):
             rows.append((dx, dy, dz, py * dz - pz * dy, pz * dx - px * dz, px * dy - py * dx))
         self._map = tuple(rows)
+        self._retarget()
 
     @property
     def voltage_v(self) -> float:
@@ -145,7 +146,7 @@ class ThrusterBank:
     @voltage_v.setter
     def voltage_v(self, value: float) -> None:
         self._curve = T200Curve(value)
-        self.set_pwm(self._pwm)
+        self._retarget()
 
     @property
     def pwm(self) -> tuple[float, ...]:
@@ -160,15 +161,24 @@ class ThrusterBank:
     def set_pwm(self, pwm: Sequence[float]) -> None:
         """Command the six ESCs (µs, motor order 1..6); values are clamped to the limits."""
         lo, hi = self.pwm_limits_us
-        curve = self._curve
+        cur, target, reverse = self._pwm, self._target, self._reversed
+        thrust = self._curve.thrust_n
         for i in range(6):
             p = min(max(float(pwm[i]), lo), hi)
-            self._pwm[i] = p
-            if self._reversed[i]:
+            # The target is a function of the PWM and the curve (_retarget keeps it so when the
+            # curve changes): an unchanged command keeps its target. The autopilot sends all six
+            # on every 100 Hz tick, and usually only some of them move.
+            if p != cur[i]:
+                cur[i] = p
                 # A reversed propeller gives the chart's reverse thrust for a forward command.
-                self._target[i] = -curve.thrust_n(3000.0 - p)
-            else:
-                self._target[i] = curve.thrust_n(p)
+                target[i] = -thrust(3000.0 - p) if reverse[i] else thrust(p)
+
+    def _retarget(self) -> None:
+        thrust = self._curve.thrust_n
+        self._target = [
+            -thrust(3000.0 - p) if rev else thrust(p)
+            for p, rev in zip(self._pwm, self._reversed, strict=True)
+        ]
 
     def reset(self) -> None:
         """Neutral commands and zero thrust."""

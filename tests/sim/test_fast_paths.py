@@ -1,24 +1,34 @@
 """The hot paths written for speed compute exactly what their straightforward form computes.
 
-``Ping360Model.profile`` and ``World.cast`` run ~25 times a simulated second in ``rovapp demo``;
-they were rewritten with fewer numpy calls (in-place arithmetic, flat takes, a lookup table),
-on the promise that every value comes from the same floating-point operations in the same
-order, so a seeded lockstep run is bit-identical. The references below are the plain versions
-(as they were before the rewrite); the tests compare bytes, not tolerances.
+``Ping360Model.profile`` and ``World.cast`` run ~25 times a simulated second in ``rovapp demo``,
+the autopilot's motor mix and the thruster bank's PWM input 100 times. The first two were
+rewritten with fewer numpy calls (in-place arithmetic, flat takes, a lookup table), the mix
+written out term by term, the bank made to skip unchanged commands, on the promise that every
+value comes from the same floating-point operations, so a seeded lockstep run is
+bit-identical. The references below are the plain versions (as they were before the rewrite);
+the tests compare bytes, not tolerances.
 """
 
 from __future__ import annotations
 
 import math
+import struct
+from collections.abc import Sequence
 
 import numpy as np
 import pytest
 from numpy.typing import NDArray
+from pymavlink.dialects.v20 import ardupilotmega as M  # noqa: N812 (pymavlink's usual name)
 
 from rovapp.sim import SimConfig, Simulation, StartPose
-from rovapp.sim.config import BoxObstacle, CylinderObstacle
+from rovapp.sim.autopilot import ArduSubEmulator, telemetry
+from rovapp.sim.autopilot.framing import FAST_FRAMING, pack_unsigned
+from rovapp.sim.autopilot.mixer import FACTORS, mix
+from rovapp.sim.config import Bar30Config, BoxObstacle, CompassConfig, CylinderObstacle
 from rovapp.sim.sensor_models.beams import sensor_origin
+from rovapp.sim.sensor_models.nav import Bar30Model, CompassModel
 from rovapp.sim.sensor_models.ping360 import _DB, _TICK_S, Ping360Model
+from rovapp.sim.thrusters import T200Curve, ThrusterBank
 from rovapp.sim.world import SURFACE, RayHits, World, _ray_box, _ray_cylinder
 
 
@@ -229,3 +239,167 @@ def test_cast_matches_the_plain_form_and_flags_finite_hits() -> None:
     assert {1, 2, 3, 4, 5, 6, 7, 8} <= seen  # every tank surface and both obstacles were hit
     above = world.cast((1.0, 1.0, -0.1), np.eye(3))
     assert not above.all_finite and np.isinf(above.distance).all()
+
+
+def _reference_mix(*demand: float) -> list[float]:
+    out = []
+    for factors in FACTORS:
+        u = sum(f * v for f, v in zip(factors, demand, strict=True))
+        u = max(-1.0, min(1.0, u))
+        out.append(1500.0 + 400.0 * u)
+    return out
+
+
+def test_mix_is_bit_identical_to_the_factor_table() -> None:
+    rs = np.random.default_rng(13)
+    # what the autopilot feeds it: stick steps of 1 µs in 400, controller outputs, exact
+    # ±1 and ±0.5 sums at the clip edges, signed zeros, and values past the clip
+    grid = [(c - 1500) / 400.0 for c in range(1100, 1901)]
+    special = [0.0, -0.0, 1.0, -1.0, 0.5, -0.5, 0.25, 1.5, -2.0, 1e-300]
+    for _ in range(20_000):
+        pick = rs.integers(0, 3)
+        if pick == 0:
+            demand = [float(rs.choice(grid)) for _ in range(6)]
+        elif pick == 1:
+            demand = [float(v) for v in rs.uniform(-1.5, 1.5, 6)]
+        else:
+            demand = [float(rs.choice(special)) for _ in range(6)]
+        got, want = mix(*demand), _reference_mix(*demand)
+        assert [v.hex() for v in got] == [v.hex() for v in want], demand
+
+
+class _PlainBank(ThrusterBank):
+    """The thruster bank as it was: every command recomputes all six targets."""
+
+    __slots__ = ()
+
+    @property
+    def voltage_v(self) -> float:
+        return self._curve.voltage_v
+
+    @voltage_v.setter
+    def voltage_v(self, value: float) -> None:
+        self._curve = T200Curve(value)
+        self.set_pwm(self._pwm)
+
+    def set_pwm(self, pwm: Sequence[float]) -> None:
+        lo, hi = self.pwm_limits_us
+        curve = self._curve
+        for i in range(6):
+            p = min(max(float(pwm[i]), lo), hi)
+            self._pwm[i] = p
+            if self._reversed[i]:
+                self._target[i] = -curve.thrust_n(3000.0 - p)
+            else:
+                self._target[i] = curve.thrust_n(p)
+
+
+def test_thruster_bank_skipping_unchanged_commands_is_bit_identical() -> None:
+    rs = np.random.default_rng(17)
+    fast, plain = (
+        cls(15.5, 0.05, (1, 3, 5), (1100.0, 1900.0)) for cls in (ThrusterBank, _PlainBank)
+    )
+    for bank in (fast, plain):
+        bank.reset()
+    pwm = [1500.0] * 6
+    for step in range(5_000):
+        for i in range(6):
+            if rs.random() < 0.3:  # most motors keep their command from one tick to the next
+                pwm[i] = float(rs.choice([1500.0, 1530.0, 1050.0, 1950.0, rs.uniform(1000, 2000)]))
+        action = rs.random()
+        for bank in (fast, plain):
+            if action < 0.01:
+                bank.voltage_v = 12.0 + step % 7
+            elif action < 0.015:
+                bank.reset()
+            bank.set_pwm(pwm)
+        wrench_fast, wrench_plain = fast.update(0.01), plain.update(0.01)
+        assert struct.pack("<6d", *wrench_fast) == struct.pack("<6d", *wrench_plain)
+        assert fast.thrust_n == plain.thrust_n and fast.pwm == plain.pwm
+
+
+class _CheckedEmulator(ArduSubEmulator):
+    """Packs every frame both ways: the fast unsigned framing and pymavlink's own."""
+
+    def __init__(self, sim: Simulation) -> None:
+        super().__init__(sim, boot_time=0.0)
+        self.frames: list[bytes] = []
+
+    def send(self, msg: object) -> None:
+        fast = pack_unsigned(self._mav, msg)
+        assert fast == bytes(msg.pack(self._mav)), msg  # type: ignore[attr-defined]
+        self.frames.append(fast)
+        super().send(msg)
+
+
+def test_unsigned_framing_is_byte_identical_to_pymavlink() -> None:
+    assert FAST_FRAMING  # fastcrc is a dependency of the product, not optional here
+    ap = _CheckedEmulator(Simulation(SimConfig(seed=2)))
+    gcs = M.MAVLink(None, 255, 190)
+
+    def feed(msg: object, now: float) -> None:
+        ap.feed(bytes(msg.pack(gcs)), now)  # type: ignore[attr-defined]
+
+    def command(now: float, cmd: int, *params: float) -> None:
+        p = [*params, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0][:7]
+        feed(M.MAVLink_command_long_message(1, 1, cmd, 0, *p), now)
+
+    rs = np.random.default_rng(19)
+    t = 0.0
+    for step in range(1500):  # 15 s at 100 Hz: boot, arm, every mode, streams, parameters
+        t = step * 0.01
+        if step % 100 == 0:
+            feed(M.MAVLink_heartbeat_message(6, 8, 0, 0, 0, 3), t)
+        if step == 200:
+            command(t, M.MAV_CMD_REQUEST_MESSAGE, M.MAVLINK_MSG_ID_AUTOPILOT_VERSION)
+            command(t, M.MAV_CMD_SET_MESSAGE_INTERVAL, M.MAVLINK_MSG_ID_ATTITUDE, 20_000)
+            command(t, M.MAV_CMD_GET_MESSAGE_INTERVAL, M.MAVLINK_MSG_ID_ATTITUDE)
+            feed(M.MAVLink_param_request_list_message(1, 1), t)
+            feed(M.MAVLink_request_data_stream_message(1, 1, 0, 10, 1), t)
+        if step == 400:
+            command(t, M.MAV_CMD_COMPONENT_ARM_DISARM, 1.0)
+        if step in (500, 800, 1100):
+            mode = {500: 19, 800: 2, 1100: 0}[step]
+            command(t, M.MAV_CMD_DO_SET_MODE, 1.0, float(mode))
+        if step >= 450 and step % 5 == 0:
+            chans = [int(c) for c in rs.integers(1100, 1901, 8)]
+            feed(M.MAVLink_rc_channels_override_message(1, 1, *chans), t)
+        if step == 1400:
+            command(t, M.MAV_CMD_COMPONENT_ARM_DISARM, 0.0)
+        ap.tick(t)
+    assert ap.drain() == ap.frames
+    ids = {f[7] | f[8] << 8 | f[9] << 16 for f in ap.frames}
+    assert {0, 1, 22, 30, 36, 65, 74, 77, 148, 244, 253, 250} <= ids
+    # all-zero payloads keep one byte; arrays and trailing zeros truncate as pymavlink does
+    for msg in (
+        M.MAVLink_system_time_message(0, 0),
+        M.MAVLink_statustext_message(0, b""),
+        M.MAVLink_debug_vect_message(b"GT", 0, 0.0, 0.0, 0.0),
+        telemetry.autopilot_version(),
+    ):
+        assert pack_unsigned(ap._mav, msg) == bytes(msg.pack(ap._mav))
+
+
+def test_compass_and_bar30_block_draws_are_the_scalar_draws() -> None:
+    rs = np.random.default_rng(23)
+    for noise in ({}, {"temperature_noise_c": 0.0}, {"noise_std_pa": 0.0}):
+        compass_cfg, bar30_cfg = CompassConfig(), Bar30Config(**noise)  # type: ignore[arg-type]
+        compass = CompassModel(compass_cfg, np.random.default_rng(1))
+        bar30 = Bar30Model(bar30_cfg, 101325.0, 997.0, 9.81, 15.0, np.random.default_rng(2))
+        plain_compass, plain_bar30 = np.random.default_rng(1), np.random.default_rng(2)
+        for _ in range(1000):  # several blocks of draws
+            yaw = float(rs.uniform(-math.pi, math.pi))
+            h = math.degrees(yaw) + compass_cfg.declination_deg + compass_cfg.bias_deg
+            h = (h + plain_compass.normal(0.0, compass_cfg.noise_rms_deg)) % 360.0
+            assert compass.measure(yaw).hex() == (0.0 if h >= 360.0 else h).hex()
+            z = float(rs.uniform(-0.2, 3.0))
+            got = bar30.measure((1.0, 1.0, z), (1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0))
+            depth = sensor_origin((1.0, 1.0, z), (1, 0, 0, 0, 1, 0, 0, 0, 1), bar30_cfg.position_m)
+            p = 101325.0 + 997.0 * 9.81 * max(depth[2], 0.0)
+            if bar30_cfg.noise_std_pa > 0.0:
+                p += plain_bar30.normal(0.0, bar30_cfg.noise_std_pa)
+            p = round(p / bar30_cfg.resolution_pa) * bar30_cfg.resolution_pa
+            t = 15.0
+            if bar30_cfg.temperature_noise_c > 0.0:
+                t += plain_bar30.normal(0.0, bar30_cfg.temperature_noise_c)
+            assert (got.pressure_pa.hex(), got.temperature_c) == (p.hex(), round(t, 2))

@@ -9,8 +9,7 @@ pushes down steadily (contract §7: servo5/6 ≈ 1530 at neutral).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
-from typing import Final
+from typing import Final, NamedTuple
 
 from rovapp.sim.autopilot.constants import Mode
 
@@ -27,10 +26,13 @@ MAX_CLIMB: Final = 2.0
 SURFACE_CLIMB: Final = 0.5
 #: Yaw demand per rad/s of yaw rate, from the manual-mode response (0.25 → 38.7 °/s).
 YAW_FF: Final = 0.25 / math.radians(38.7)
+#: Yaw rate below which a neutral stick captures the heading to hold.
+_CAPTURE_RATE: Final = math.radians(5.0)
 
 
-@dataclass(frozen=True, slots=True)
-class Axes:
+# NamedTuples rather than frozen dataclasses: both are built on every 100 Hz tick, and a frozen
+# dataclass's __init__ pays an object.__setattr__ per field (~1 % of the lockstep demo).
+class Axes(NamedTuple):
     """Normalised pilot demands in -1..1 (throttle > 0 = up)."""
 
     roll: float = 0.0
@@ -41,8 +43,7 @@ class Axes:
     lateral: float = 0.0
 
 
-@dataclass(frozen=True, slots=True)
-class Estimate:
+class Estimate(NamedTuple):
     """What the autopilot believes: attitude (rad), body rates (rad/s), altitude and climb (m)."""
 
     roll: float
@@ -138,7 +139,7 @@ class ModeController:
             self._heading_target = None
             rate_target = demand * MAX_YAW_RATE
         else:
-            if self._heading_target is None and abs(est.r) < math.radians(5.0):
+            if self._heading_target is None and abs(est.r) < _CAPTURE_RATE:
                 self._heading_target = est.yaw  # capture once the turn has died down
             rate_target = (
                 self._kp_heading * _wrap(self._heading_target - est.yaw)

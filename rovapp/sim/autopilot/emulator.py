@@ -18,6 +18,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from rovapp.sim.autopilot.commands import CommandHandler
 from rovapp.sim.autopilot.constants import GUIDED_FLAG_MODES, Mode
 from rovapp.sim.autopilot.control import Axes, Estimate, ModeController
+from rovapp.sim.autopilot.framing import FAST_FRAMING, pack_unsigned
 from rovapp.sim.autopilot.mixer import mix, servo_outputs
 from rovapp.sim.autopilot.params import ParamTable
 from rovapp.sim.autopilot.plant import Plant
@@ -39,6 +40,7 @@ _BAR30_PERIOD: Final = 0.05  # s; the MS5837 at OSR 8192 converts D1+D2 in ~40 m
 _COMPASS_PERIOD: Final = 0.02
 _GRAVITY: Final = 9.80665
 _TILT_RATE: Final = 265.0  # µs/s of camera tilt at full ch8 (contract §4)
+_NEUTRAL_MOTORS: Final = (float(NEUTRAL),) * 6
 _TRUTH_IDS: Final = frozenset({M.MAVLINK_MSG_ID_SIMSTATE, M.MAVLINK_MSG_ID_DEBUG_VECT})
 
 
@@ -128,7 +130,11 @@ class ArduSubEmulator:
 
     def send(self, msg: Any) -> None:
         """Queue one message from the autopilot (sysid/compid of the settings)."""
-        self._out.append(bytes(msg.pack(self._mav)))
+        mav = self._mav
+        if FAST_FRAMING and not mav.signing.sign_outgoing:
+            self._out.append(pack_unsigned(mav, msg))  # the same bytes, less per-frame work
+        else:
+            self._out.append(bytes(msg.pack(mav)))  # signed: pymavlink signs (signing.py)
 
     def statustext(self, severity: int, text: str) -> None:
         """Queue a STATUSTEXT (``MAV_SEVERITY_*``)."""
@@ -205,7 +211,16 @@ class ArduSubEmulator:
             if src != self.gcs_sysid:
                 self.ignored_inputs += 1
                 return
-            values = [getattr(msg, f"chan{i}_raw") for i in range(1, 9)]
+            values = [
+                msg.chan1_raw,
+                msg.chan2_raw,
+                msg.chan3_raw,
+                msg.chan4_raw,
+                msg.chan5_raw,
+                msg.chan6_raw,
+                msg.chan7_raw,
+                msg.chan8_raw,
+            ]  # written out: getattr of eight f-strings on every override was 0.5 % of the demo
             self.rc.override(values, now)
             self._pilot_input(now)
         elif mtype == "MANUAL_CONTROL":
@@ -255,10 +270,12 @@ class ArduSubEmulator:
         )
         if self.armed:
             sticks = Axes(
-                *(
-                    (c - NEUTRAL) / 400.0
-                    for c in (chans[1], chans[0], chans[3], chans[2], chans[4], chans[5])
-                )
+                (chans[1] - NEUTRAL) / 400.0,
+                (chans[0] - NEUTRAL) / 400.0,
+                (chans[3] - NEUTRAL) / 400.0,
+                (chans[2] - NEUTRAL) / 400.0,
+                (chans[4] - NEUTRAL) / 400.0,
+                (chans[5] - NEUTRAL) / 400.0,
             )
             demand = self.controller.update(self.mode, sticks, self.estimate(), dt)
             self.motors = mix(
@@ -270,7 +287,7 @@ class ArduSubEmulator:
                 demand.lateral,
             )
         else:
-            self.motors = [float(NEUTRAL)] * 6
+            self.motors = list(_NEUTRAL_MOTORS)
         if self.motors != self._applied:  # the ESCs hold their last command
             self._plant.set_motor_pwm(self.motors)
             self._applied = list(self.motors)
@@ -322,10 +339,9 @@ class ArduSubEmulator:
         roll, pitch, _ = st.attitude
         u, v, w = st.velocity
         # body velocity to NED down-speed (third row of the ZYX rotation matrix)
+        cos_pitch = math.cos(pitch)
         w_down = (
-            -math.sin(pitch) * u
-            + math.sin(roll) * math.cos(pitch) * v
-            + math.cos(roll) * math.cos(pitch) * w
+            -math.sin(pitch) * u + math.sin(roll) * cos_pitch * v + math.cos(roll) * cos_pitch * w
         )
         return Estimate(roll, pitch, self._yaw, *st.rates, alt=self.alt, climb=-w_down)
 

@@ -29,13 +29,28 @@ def mix(
     stick gives exactly ±100 µs on each thruster it drives and combinations add until clipped
     (the contract's mixing tables).
     """
-    demand = (roll, pitch, yaw, throttle, forward, lateral)
-    out: list[float] = []
-    for factors in FACTORS:
-        u = sum(f * v for f, v in zip(factors, demand, strict=True))
-        u = max(-1.0, min(1.0, u))
-        out.append(1500.0 + 400.0 * u)
-    return out
+    # FACTORS written out: every factor is 0 or ±1, so each sum below equals the
+    # factor-weighted sum exactly for finite demands (a zero term can only flip the sign of a
+    # zero sum, which 1500 + 400·u hides; the controller clips its outputs, so no NaN comes
+    # here). tests/sim/test_fast_paths.py checks it against the generic form; the generator
+    # over zip, 36 products a tick at 100 Hz, was ~3 % of the demo.
+    return [
+        _pwm(yaw - forward + lateral),
+        _pwm(-yaw - forward - lateral),
+        _pwm(-yaw + forward + lateral),
+        _pwm(yaw + forward - lateral),
+        _pwm(roll - throttle),
+        _pwm(-roll - throttle),
+    ]
+
+
+def _pwm(u: float) -> float:
+    """``1500 ± 400`` µs of a demand clipped to ±1 (as ``max(-1.0, min(1.0, u))`` clips)."""
+    if u >= 1.0:
+        return 1900.0
+    if u <= -1.0:
+        return 1100.0
+    return 1500.0 + 400.0 * u
 
 
 def servo_outputs(motors: list[float], camera_tilt: float) -> list[int]:

@@ -3,8 +3,7 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
-from typing import Any, Final
+from typing import Any, Final, NamedTuple
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
@@ -27,8 +26,9 @@ CAPABILITIES: Final = 63975
 CUSTOM_VERSION: Final = b"90700977"
 
 
-@dataclass(frozen=True, slots=True)
-class TelemetryContext:
+# A NamedTuple, not a frozen dataclass: one is built on every tick that streams something, and
+# a frozen dataclass's __init__ pays an object.__setattr__ for each of these 19 fields.
+class TelemetryContext(NamedTuple):
     """Everything a telemetry message may report, captured at one instant."""
 
     time_boot_ms: int

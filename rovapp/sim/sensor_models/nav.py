@@ -12,6 +12,35 @@ from rovapp.sim.state import Bar30Reading
 
 __all__ = ["Bar30Model", "CompassModel"]
 
+_BLOCK = 256
+
+
+class _Normals:
+    """Standard normal draws of one generator, fetched a block at a time.
+
+    The values and their order are those of one ``rng.normal(0.0, s)`` call per draw (numpy
+    computes that as ``0.0 + s * z`` from the same standard normal sequence an array draw
+    gives), so readings are unchanged; a scalar Generator call costs ~1.5 µs, and the
+    autopilot reads the compass at 50 Hz and the Bar30 at 20 Hz. Only the generator's
+    position runs ahead, and each model owns its generator.
+    """
+
+    __slots__ = ("_buf", "_i", "_rng")
+
+    def __init__(self, rng: np.random.Generator) -> None:
+        self._rng = rng
+        self._buf: list[float] = []
+        self._i = 0
+
+    def normal(self, scale: float) -> float:
+        """One draw of N(0, scale²), as ``rng.normal(0.0, scale)`` gives it."""
+        i = self._i
+        if i == len(self._buf):
+            self._buf = self._rng.standard_normal(_BLOCK).tolist()
+            i = 0
+        self._i = i + 1
+        return 0.0 + scale * self._buf[i]
+
 
 class CompassModel:
     """Magnetic heading = true yaw + declination + constant bias + white noise.
@@ -24,13 +53,14 @@ class CompassModel:
     def __init__(self, cfg: CompassConfig, rng: np.random.Generator) -> None:
         self.cfg = cfg
         self.rng = rng
+        self._normals = _Normals(rng)
 
     def measure(self, yaw_rad: float) -> float:
         """Heading in degrees, [0, 360)."""
         cfg = self.cfg
         h = math.degrees(yaw_rad) + cfg.declination_deg + cfg.bias_deg
         if cfg.noise_rms_deg > 0.0:
-            h += self.rng.normal(0.0, cfg.noise_rms_deg)
+            h += self._normals.normal(cfg.noise_rms_deg)
         h %= 360.0
         return 0.0 if h >= 360.0 else h  # -1e-17 % 360 rounds to 360.0
 
@@ -61,6 +91,7 @@ class Bar30Model:
         self.rho_g = density * gravity
         self.temperature_c = temperature_c
         self.rng = rng
+        self._normals = _Normals(rng)
 
     def measure(self, position: tuple[float, float, float], rot: tuple[float, ...]) -> Bar30Reading:
         """One reading for the body pose."""
@@ -68,10 +99,10 @@ class Bar30Model:
         z = sensor_origin(position, rot, cfg.position_m)[2]
         p = self.p0 + self.rho_g * max(z, 0.0)
         if cfg.noise_std_pa > 0.0:
-            p += self.rng.normal(0.0, cfg.noise_std_pa)
+            p += self._normals.normal(cfg.noise_std_pa)
         if cfg.resolution_pa > 0.0:
             p = round(p / cfg.resolution_pa) * cfg.resolution_pa
         t = self.temperature_c
         if cfg.temperature_noise_c > 0.0:
-            t += self.rng.normal(0.0, cfg.temperature_noise_c)
+            t += self._normals.normal(cfg.temperature_noise_c)
         return Bar30Reading(pressure_pa=p, temperature_c=round(t, 2))
