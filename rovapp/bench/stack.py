@@ -35,8 +35,9 @@ def bench_config(base: Path, directory: Path, extra: dict[str, Any] | None = Non
     """Write ``base`` with the simulator and the app moved to free ports; return its path.
 
     The status socket goes to ``directory`` too; logs are JSON at info level (the start-up
-    time is read from the ``running`` line). ``extra`` holds further dotted-key overrides (a
-    peer configuration, e.g. ``{"app.control_trigger": []}``).
+    time is read from the ``running`` line); the simulator sends no ground truth. ``extra``
+    holds further dotted-key overrides (a peer configuration, e.g.
+    ``{"app.control_trigger": []}``).
     """
     from rovapp.commands.config import to_toml  # noqa: PLC0415
     from rovapp.demo.variants import apply  # noqa: PLC0415
@@ -55,6 +56,9 @@ def bench_config(base: Path, directory: Path, extra: dict[str, Any] | None = Non
         "ops.status.socket": str(directory / "status.sock"),
         "app.log_format": "json",
         "app.log_level": "info",
+        # A vehicle never sends the simulator's ground truth (DEBUG_VECT/SIMSTATE, ~30 msg/s):
+        # decoding it would charge the app for traffic it does not get on the Pi.
+        "sim.endpoints.autopilot.ground_truth": False,
         **(extra or {}),
     }
     if "ping1d_forward_port" in data.get("sim", {}).get("endpoints", {}):

@@ -28,7 +28,8 @@ def _runners(config: Path, quick: bool) -> dict[str, Callable[[], dict[str, Any]
         "reducers": lambda: classifier.reducer_figures(quick),
         "controllers": lambda: controllers.controller_figures(quick),
         "simulator": lambda: simulator.simulator_figures(config, quick),
-        "latency": lambda: live.latency_figures(config, live_s, 0.5 if quick else 2.0),
+        # 60 s: ~2,000 readings, so the p99 rests on ~20 samples rather than 7.
+        "latency": lambda: live.latency_figures(config, 3 * live_s, 0.5 if quick else 2.0),
         "processes": lambda: live.process_figures(config, live_s),
     }
 
