@@ -5,7 +5,7 @@ an input that raises anything but the parser's documented refusal is a crash (pr
 bytes, as hex). Prints inputs tried and crashes found per target.
 
 Usage: ``python bench/fuzz_atheris.py [--runs 20000] [TARGET ...]``
-(targets: ping, ping_client, mavlink, nmea, config, model, replay)
+(targets: ping, ping_client, mavlink, mavlink_signed, nmea, config, model, replay)
 """
 
 from __future__ import annotations
@@ -70,6 +70,16 @@ def _mavlink(data: bytes) -> None:
     MavlinkSession().receive(data, 0.0)
 
 
+_FUZZ_KEY = bytes(range(32))
+
+
+def _mavlink_signed(data: bytes) -> None:
+    # The signature check runs before pymavlink records a stream's timestamp (VerifyingMAVLink).
+    session = MavlinkSession()
+    session.enable_signing(_FUZZ_KEY, link_id=0, timestamp=1)
+    session.receive(data, 0.0)
+
+
 def _nmea(data: bytes) -> None:
     ctx = _ctx("n")
     driver = NmeaCompass(NmeaCompassConfig(require_checksum=False), ctx, opener=FakeOpener([]))
@@ -102,6 +112,7 @@ TARGETS: dict[str, Callable[[bytes], None]] = {
     "ping": _ping,
     "ping_client": _ping_client,
     "mavlink": _mavlink,
+    "mavlink_signed": _mavlink_signed,
     "nmea": _nmea,
     "config": _config,
     "model": _model,
