@@ -22,7 +22,8 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         description="Run every benchmark in one process and print the figures with the "
         "machine's description and the issue-9 targets: classifier CV and prediction for the "
         "five models, type-reducer ratios, controller/arbiter/control-cycle cost, end-to-end "
-        "control latency and CPU share at nominal rates against `rovapp sim`, peak RSS and "
+        "control latency and CPU share at nominal rates against `rovapp sim` (next to the "
+        "fixed-rate loop, control_trigger = [], as a peer), peak RSS and "
         "start-up time of `rovapp run`, and the lockstep real-time factors. Takes a few "
         "minutes; --quick is a smoke run whose figures are not meaningful. Exit 0 when it ran "
         "(missed targets are reported, not failed), 1 when a section could not run.",
