@@ -78,8 +78,8 @@ class AppConfig(StrictModel):
         description="control-loop rate: the minimum rate when control_trigger names topics "
         "(a cycle at the latest every 1/control_rate_hz s), else the fixed rate",
     )
-    control_trigger: tuple[Annotated[str, Field(min_length=1)], ...] = Field(
-        DEFAULT_CONTROL_TRIGGER,
+    control_trigger: list[Annotated[str, Field(min_length=1)]] = Field(
+        default_factory=lambda: list(DEFAULT_CONTROL_TRIGGER),
         description="topic names or shell patterns whose readings start a control cycle at "
         "once (low latency); [] for a fixed-rate loop",
     )

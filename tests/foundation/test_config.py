@@ -85,6 +85,16 @@ BAD = [
         ["app.control_rate_hz = 5000", "less than or equal to 200"],
     ),
     (
+        "trigger-not-a-list",
+        GOOD.replace("control_rate_hz = 20", 'control_rate_hz = 20\ncontrol_trigger = "sensors.*"'),
+        ["app.control_trigger = 'sensors.*'", "valid list"],
+    ),
+    (
+        "trigger-empty-name",
+        GOOD.replace("control_rate_hz = 20", 'control_rate_hz = 20\ncontrol_trigger = [""]'),
+        ["app.control_trigger.0 = ''", "at least 1 character"],
+    ),
+    (
         "bad-literal",
         GOOD.replace('log_level = "info"', 'log_level = "loud"'),
         ["app.log_level = 'loud'", "'debug', 'info', 'warning' or 'error'"],
