@@ -19,7 +19,7 @@ import asyncio
 import contextlib
 import math
 from collections import deque
-from collections.abc import Callable, Coroutine
+from collections.abc import Callable
 from types import TracebackType
 from typing import Any, TypeVar
 
@@ -29,6 +29,7 @@ from rovapp.bus import Bus
 from rovapp.clock import Clock
 from rovapp.messages import Attitude, MavlinkTelemetry, SimTruth, Topics, VehicleStatus
 from rovapp.safety.signing import check_signing_mismatch, enable_signing
+from rovapp.tasks import TaskSet
 from rovapp.vehicle.commands import LinkCommands
 from rovapp.vehicle.config import VehicleConfig
 from rovapp.vehicle.errors import CommandTimeoutError
@@ -110,7 +111,7 @@ class VehicleLink(LinkCommands):
         self._telemetry = frozenset(config.telemetry)
         self._transport = transport
         self._owned: UdpTransport | TcpTransport | None = None
-        self._tasks: set[asyncio.Task[None]] = set()
+        self._tasks = TaskSet(self.log, "vehicle task failed")
         self._acks: dict[int, asyncio.Future[int]] = {}
         self._command_locks: dict[int, asyncio.Lock] = {}
         self._heartbeat_waiters: list[asyncio.Future[None]] = []
@@ -162,9 +163,9 @@ class VehicleLink(LinkCommands):
         if self._transport is None:
             self._owned = await open_transport(self.config.connection)
             self._transport = self._owned
-        self._spawn(self._reader(), "vehicle.link.reader")
-        self._spawn(self._heartbeat_loop(), "vehicle.link.heartbeat")
-        self._spawn(self._monitor(), "vehicle.link.monitor")
+        self._tasks.spawn(self._reader(), "vehicle.link.reader")
+        self._tasks.spawn(self._heartbeat_loop(), "vehicle.link.heartbeat")
+        self._tasks.spawn(self._monitor(), "vehicle.link.monitor")
         return self
 
     async def __aexit__(
@@ -177,13 +178,7 @@ class VehicleLink(LinkCommands):
 
     async def aclose(self) -> None:
         """Stop the link's tasks and close the transport it opened. Idempotent."""
-        tasks = list(self._tasks)
-        for task in tasks:
-            task.cancel()
-        for task in tasks:
-            with contextlib.suppress(asyncio.CancelledError):
-                await task
-        self._tasks.clear()
+        await self._tasks.cancel()
         for ack in self._acks.values():
             ack.cancel()
         for waiter in self._heartbeat_waiters:
@@ -191,18 +186,6 @@ class VehicleLink(LinkCommands):
         if self._owned is not None:
             await self._owned.aclose()
             self._owned = None
-
-    def _spawn(self, coro: Coroutine[Any, Any, None], name: str) -> None:
-        task = asyncio.create_task(coro, name=name)
-        self._tasks.add(task)
-        task.add_done_callback(self._task_done)
-
-    def _task_done(self, task: asyncio.Task[None]) -> None:
-        self._tasks.discard(task)
-        if not task.cancelled() and task.exception() is not None:
-            self.log.error(
-                "vehicle task failed", task=task.get_name(), error=repr(task.exception())
-            )
 
     # -- state ----------------------------------------------------------------------------------
     @property
@@ -374,7 +357,7 @@ class VehicleLink(LinkCommands):
                     self.log.info("autopilot link up", autopilot=repr(self.session))
                     if self._stream_ids:
                         # ArduSub forgets SET_MESSAGE_INTERVAL on reboot: ask on every link-up.
-                        self._spawn(self._request_streams_task(), "vehicle.link.streams")
+                        self._tasks.spawn(self._request_streams_task(), "vehicle.link.streams")
                 else:
                     self.link_losses += 1
                     self.log.error(

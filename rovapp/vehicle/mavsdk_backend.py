@@ -19,9 +19,7 @@ task here, fanned out on the bus (subscribing twice to a stream cancels the firs
 from __future__ import annotations
 
 import asyncio
-import contextlib
 import math
-from collections.abc import Coroutine
 from types import TracebackType
 from typing import Any
 
@@ -30,6 +28,7 @@ import structlog
 from rovapp.bus import Bus
 from rovapp.clock import Clock
 from rovapp.messages import Attitude, FusedCommand, MavlinkTelemetry, Topics, VehicleStatus
+from rovapp.tasks import TaskSet
 from rovapp.vehicle.config import VehicleConfig
 from rovapp.vehicle.errors import CommandRejectedError, CommandTimeoutError, VehicleError
 from rovapp.vehicle.session import AutopilotState
@@ -71,7 +70,7 @@ class MavsdkLink:
         self._telemetry: Any = None
         self._action: Any = None
         self._manual: Any = None
-        self._tasks: set[asyncio.Task[None]] = set()
+        self._tasks = TaskSet()
         self._armed: bool | None = None
         self._connected = False
         self._last_update: float | None = None
@@ -108,9 +107,9 @@ class MavsdkLink:
         self._telemetry = TelemetryAsync(self._system)
         self._action = ActionAsync(self._system)
         self._manual = ManualControlAsync(self._system)
-        self._spawn(self._attitude(), "vehicle.mavsdk.attitude")
-        self._spawn(self._armed_state(), "vehicle.mavsdk.armed")
-        self._spawn(self._connection(), "vehicle.mavsdk.connection")
+        self._tasks.spawn(self._attitude(), "vehicle.mavsdk.attitude")
+        self._tasks.spawn(self._armed_state(), "vehicle.mavsdk.armed")
+        self._tasks.spawn(self._connection(), "vehicle.mavsdk.connection")
         return self
 
     async def __aexit__(
@@ -123,21 +122,10 @@ class MavsdkLink:
 
     async def aclose(self) -> None:
         """Stop the subscriptions and release MAVSDK. Idempotent."""
-        tasks = list(self._tasks)
-        for task in tasks:
-            task.cancel()
-        for task in tasks:
-            with contextlib.suppress(asyncio.CancelledError):
-                await task
-        self._tasks.clear()
+        await self._tasks.cancel()
         if self._mavsdk is not None:
             self._mavsdk.destroy()
             self._mavsdk = None
-
-    def _spawn(self, coro: Coroutine[Any, Any, None], name: str) -> None:
-        task = asyncio.create_task(coro, name=name)
-        self._tasks.add(task)
-        task.add_done_callback(self._tasks.discard)
 
     # -- state ----------------------------------------------------------------------------------
     @property
