@@ -199,11 +199,6 @@ class OutputStage:
         if self._wake is not None:
             self._wake.set()
 
-    def poke(self) -> None:
-        """Send a frame now rather than at the next command or period (e.g. a failsafe began)."""
-        if self._wake is not None:
-            self._wake.set()
-
     @property
     def latched(self) -> bool:
         """True once :meth:`safe_stop` ran: every later cycle sends neutral, whatever comes."""
