@@ -12,6 +12,10 @@ Two subscription kinds:
 * :class:`BoundedQueue` — for streams where every message matters (commands, debug records,
   recording): a FIFO of ``maxsize`` messages; on overflow the *oldest* is dropped and counted.
 
+Either kind can take an ``accept`` predicate: a message it rejects is never stored and never wakes
+the reader (nor counts as delivered or dropped). A topic that carries several kinds of record
+(``vehicle.telemetry``: every MAVLink message name) then wakes each reader only for its own.
+
 Per-topic statistics (:class:`TopicStats`) keep the message count, a smoothed rate, the time of the
 latest message and drops per subscriber, so "is this stale?" is one call: :meth:`Bus.age`.
 """
@@ -86,10 +90,14 @@ class Subscription(Generic[T]):
 
     kind = "base"
 
-    def __init__(self, bus: Bus, topic: Topic[T], name: str) -> None:
+    def __init__(
+        self, bus: Bus, topic: Topic[T], name: str, accept: Callable[[T], bool] | None = None
+    ) -> None:
         self._bus = bus
         self.topic = topic
         self.name = name
+        #: Messages this returns False for are not offered (see the module docstring).
+        self.accept = accept
         self._waiter: asyncio.Future[None] | None = None
         self._closed = False
         self.delivered = 0
@@ -169,8 +177,10 @@ class LatestValue(Subscription[T]):
 
     kind = "latest"
 
-    def __init__(self, bus: Bus, topic: Topic[T], name: str) -> None:
-        super().__init__(bus, topic, name)
+    def __init__(
+        self, bus: Bus, topic: Topic[T], name: str, accept: Callable[[T], bool] | None = None
+    ) -> None:
+        super().__init__(bus, topic, name, accept)
         self._value: T | None = None
         self._fresh = False
 
@@ -202,11 +212,18 @@ class BoundedQueue(Subscription[T]):
 
     kind = "queue"
 
-    def __init__(self, bus: Bus, topic: Topic[T], name: str, maxsize: int) -> None:
+    def __init__(
+        self,
+        bus: Bus,
+        topic: Topic[T],
+        name: str,
+        maxsize: int,
+        accept: Callable[[T], bool] | None = None,
+    ) -> None:
         if maxsize < 1:
             msg = f"maxsize must be >= 1, got {maxsize}"
             raise ValueError(msg)
-        super().__init__(bus, topic, name)
+        super().__init__(bus, topic, name, accept)
         self._items: deque[T] = deque()
         self.maxsize = maxsize
 
@@ -325,19 +342,36 @@ class Bus:
         state.last = message
         state.count += 1
         for sub in state.subscribers:
-            sub._offer(message)
+            accept = sub.accept
+            if accept is None or accept(message):
+                sub._offer(message)
         for callback in state.watchers:
             callback()
 
-    def latest(self, topic: Topic[T], name: str) -> LatestValue[T]:
-        """Subscribe with latest-value semantics; ``name`` identifies the reader in statistics."""
-        sub = LatestValue(self, topic, name)
+    def latest(
+        self, topic: Topic[T], name: str, *, accept: Callable[[T], bool] | None = None
+    ) -> LatestValue[T]:
+        """Subscribe with latest-value semantics; ``name`` identifies the reader in statistics.
+
+        ``accept``: only messages it returns True for are kept (default: all).
+        """
+        sub = LatestValue(self, topic, name, accept)
         self._state(topic).subscribers.append(sub)  # type: ignore[arg-type]
         return sub
 
-    def queue(self, topic: Topic[T], name: str, maxsize: int = 64) -> BoundedQueue[T]:
-        """Subscribe with a bounded FIFO that drops the oldest message on overflow."""
-        sub = BoundedQueue(self, topic, name, maxsize)
+    def queue(
+        self,
+        topic: Topic[T],
+        name: str,
+        maxsize: int = 64,
+        *,
+        accept: Callable[[T], bool] | None = None,
+    ) -> BoundedQueue[T]:
+        """Subscribe with a bounded FIFO that drops the oldest message on overflow.
+
+        ``accept``: only messages it returns True for are queued (default: all).
+        """
+        sub = BoundedQueue(self, topic, name, maxsize, accept)
         self._state(topic).subscribers.append(sub)  # type: ignore[arg-type]
         return sub
 

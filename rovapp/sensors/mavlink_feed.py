@@ -40,7 +40,12 @@ class TelemetryFeed:
     ) -> TelemetryFeed:
         """Subscribe."""
         feed = cls(bus, names, subscriber, maxsize=maxsize)
-        feed._queue = bus.queue(Topics.TELEMETRY, subscriber, maxsize)
+        # Filtered at publish: the other ~40 telemetry messages a second neither wake this
+        # driver nor crowd its queue (ATTITUDE alone would otherwise share 16 slots with all).
+        names = feed.names
+        feed._queue = bus.queue(
+            Topics.TELEMETRY, subscriber, maxsize, accept=lambda m: m.name in names
+        )
         return feed
 
     @property
@@ -49,7 +54,7 @@ class TelemetryFeed:
         return 0 if self._queue is None else self._queue.dropped
 
     async def receive(self) -> MavlinkTelemetry:
-        """The next wanted message (others on the topic are skipped).
+        """The next wanted message (the subscription takes no others).
 
         Raises:
             RuntimeError: the feed is not open.
@@ -58,10 +63,7 @@ class TelemetryFeed:
         if queue is None:
             msg = "telemetry feed is not open"
             raise RuntimeError(msg)
-        while True:
-            message = await queue.get()
-            if message.name in self.names:
-                return message
+        return await queue.get()
 
     async def aclose(self) -> None:
         """Unsubscribe (idempotent)."""

@@ -145,3 +145,26 @@ def test_wrong_message_type_is_refused() -> None:
 def test_queue_needs_room() -> None:
     with pytest.raises(ValueError, match="maxsize"):
         Bus(VirtualClock()).queue(TOPIC, "x", maxsize=0)
+
+
+async def test_accept_filter_keeps_rejected_messages_out_and_never_wakes_the_reader() -> None:
+    clock = VirtualClock()
+    bus = Bus(clock)
+    evens = bus.queue(TOPIC, "evens", maxsize=2, accept=lambda m: m.value % 2 == 0)
+    newest_odd = bus.latest(TOPIC, "odd", accept=lambda m: m.value % 2 == 1)
+    everything = bus.queue(TOPIC, "all", maxsize=10)
+    waiter = asyncio.create_task(evens.get(), name="test.evens")
+    await clock.settle()
+    bus.publish(TOPIC, Reading(0.0, 1))
+    await clock.settle()
+    assert not waiter.done()  # an odd value neither queued nor woke the even reader
+    bus.publish(TOPIC, Reading(0.0, 2))
+    assert (await waiter).value == 2
+    for i in (3, 4, 5, 6, 8):
+        bus.publish(TOPIC, Reading(0.0, i))
+    # Only accepted messages count towards the queue's room and its drops.
+    assert [m.value for m in iter(evens.poll, None)] == [6, 8]
+    assert (evens.delivered, evens.dropped) == (3, 1)
+    assert newest_odd.poll() == Reading(0.0, 5)
+    assert newest_odd.overwritten == 2  # 1 and 3
+    assert len(list(iter(everything.poll, None))) == 7

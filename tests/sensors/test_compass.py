@@ -167,3 +167,30 @@ def test_line_splitter_recovers_every_sentence_from_noise(
         lines += splitter.feed(stream[i : i + cut])
     expected = [s.decode().strip() for s in sentences]
     assert [ln for ln in lines if ln in expected] == expected
+
+
+async def test_mavlink_compass_feed_is_not_crowded_by_other_telemetry() -> None:
+    # A burst of other messages right after an ATTITUDE (a reconnect flushes a backlog) must
+    # not push it out of the driver's 16-slot feed: the feed only takes the names it reads.
+    ctx = context("compass")
+    clock = ctx.clock
+    assert isinstance(clock, VirtualClock)
+    driver = MavlinkCompass(MavlinkCompassConfig(), ctx, rng=random.Random(0))
+    sub = ctx.bus.queue(Topics.HEADING, "t")
+    async with running(driver):
+        await advance(clock, 0.05)
+        ctx.bus.publish(
+            Topics.TELEMETRY,
+            MavlinkTelemetry(clock.now(), "ATTITUDE", {"roll": 0.0, "pitch": 0.0, "yaw": 0.5}),
+        )
+        for k in range(40):
+            ctx.bus.publish(
+                Topics.TELEMETRY, MavlinkTelemetry(clock.now(), "VFR_HUD", {"heading": k})
+            )
+        await advance(clock, 0.05)
+        got = headings(sub)
+        feed_stats = [
+            s for s in ctx.bus.stats(Topics.TELEMETRY).subscribers if s.name.startswith("sensors.")
+        ]
+    assert [round(h.heading_deg, 3) for h in got] == [round(math.degrees(0.5), 3)]
+    assert [(s.delivered, s.dropped) for s in feed_stats] == [(1, 0)]
