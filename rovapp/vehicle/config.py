@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from typing import Literal
 
-from pydantic import Field, model_validator
+from pydantic import Field, field_validator, model_validator
 
 from rovapp.models import StrictModel
 
@@ -31,6 +31,18 @@ DEFAULT_STREAMS: dict[str, float] = {
     "SYS_STATUS": 1.0,
     "SERVO_OUTPUT_RAW": 5.0,
 }
+
+
+def _check_message_name(name: str) -> None:
+    # The link resolves every name to an id (streams to request, telemetry to decode); a typo
+    # must fail here, with the file and key, not as a traceback when the link is built.
+    from rovapp.vehicle.session import message_id  # noqa: PLC0415 - pymavlink: only when set
+
+    try:
+        message_id(name)
+    except ValueError:
+        msg = f"{name!r} is not a MAVLink message (ardupilotmega dialect names: e.g. VFR_HUD)"
+        raise ValueError(msg) from None
 
 
 class DofOutputConfig(StrictModel):
@@ -154,7 +166,7 @@ class VehicleConfig(StrictModel):
             "DISTANCE_SENSOR",
             "BATTERY_STATUS",
         ),
-        description="message names fanned out on Topics.TELEMETRY",
+        description="message names decoded and fanned out on Topics.TELEMETRY",
     )
     signing_key_file: str = Field(
         "",
@@ -183,12 +195,25 @@ class VehicleConfig(StrictModel):
     )
     thrusters: DirectThrusterConfig = DirectThrusterConfig()
 
+    @field_validator("streams")
+    @classmethod
+    def _check_streams(cls, streams: dict[str, float]) -> dict[str, float]:
+        for name, hz in streams.items():
+            _check_message_name(name)
+            if not 0.0 < hz <= 200.0:
+                msg = f"{name} = {hz}: need 0 < Hz <= 200"
+                raise ValueError(msg)
+        return streams
+
+    @field_validator("telemetry")
+    @classmethod
+    def _check_telemetry(cls, names: tuple[str, ...]) -> tuple[str, ...]:
+        for name in names:
+            _check_message_name(name)
+        return names
+
     @model_validator(mode="after")
     def _check(self) -> VehicleConfig:
-        for name, hz in self.streams.items():
-            if not name.isupper() or not 0.0 < hz <= 200.0:
-                msg = f"streams.{name} = {hz}: need an upper-case message name and 0 < Hz <= 200"
-                raise ValueError(msg)
         if self.signing_key_file and self.backend != "pymavlink":
             msg = "signing_key_file needs backend = 'pymavlink'"
             raise ValueError(msg)

@@ -47,9 +47,16 @@ from rovapp.vehicle.transports import (
     open_transport,
 )
 
-__all__ = ["VehicleLink", "wait_with_clock"]
+__all__ = ["LINK_MESSAGES", "VehicleLink", "wait_with_clock"]
 
 T = TypeVar("T")
+
+#: Messages the link decodes whatever ``[vehicle] telemetry`` lists: its own state machine
+#: (HEARTBEAT, COMMAND_ACK, STATUSTEXT), Topics.ATTITUDE, the simulator's ground truth
+#: (DEBUG_VECT) and parameter reads (PARAM_VALUE, for :attr:`VehicleLink.listeners`).
+LINK_MESSAGES: frozenset[str] = frozenset(
+    {"HEARTBEAT", "COMMAND_ACK", "STATUSTEXT", "ATTITUDE", "DEBUG_VECT", "PARAM_VALUE"}
+)
 
 _MONITOR_PERIOD_S = 0.1
 
@@ -105,6 +112,9 @@ class VehicleLink(LinkCommands):
             target_component=config.target_component,
             heartbeat_timeout_s=config.heartbeat_timeout_s,
             silence_timeout_s=config.silence_timeout_s,
+            # What this link and its readers use; the rest of ArduSub's ~100 messages a
+            # second (AHRS2, VIBRATION, NAMED_VALUE_FLOAT, ...) is framed, counted, not decoded.
+            decode={*LINK_MESSAGES, *config.telemetry},
         )
         # Resolved once here so a misspelt stream name fails before anything is opened.
         self._stream_ids = {name: message_id(name) for name in config.streams}
@@ -121,7 +131,8 @@ class VehicleLink(LinkCommands):
         self.link_losses = 0
         self.streams_requested = 0
         self.sent_frames = 0
-        #: Called with every autopilot message and its stamp (e.g. :func:`read_param`).
+        #: Called with every decoded autopilot message and its stamp (e.g. :func:`read_param`):
+        #: :data:`LINK_MESSAGES` and the ``telemetry`` names.
         self.listeners: list[Callable[[Any, float], None]] = []
 
     # -- lifecycle ------------------------------------------------------------------------------

@@ -10,7 +10,7 @@ transcripts can be replayed through it at their recorded times.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -28,6 +28,7 @@ __all__ = [
     "MAV_RESULT_NAMES",
     "AutopilotState",
     "MavlinkSession",
+    "SkippedFrame",
     "message_id",
     "mode_name",
     "mode_number",
@@ -95,6 +96,40 @@ def message_id(name: str) -> int:
     return int(cls.id)
 
 
+class SkippedFrame:
+    """A well-framed message whose id the session was not asked to decode (see ``decode``)."""
+
+    __slots__ = ("msg_id",)
+
+    def __init__(self, msg_id: int) -> None:
+        self.msg_id = msg_id
+
+    def get_type(self) -> str:
+        """``"SKIPPED"``, as pymavlink names its own placeholder ``"BAD_DATA"``."""
+        return "SKIPPED"
+
+
+def _decode_only(parser: Any, wanted: frozenset[int]) -> None:
+    """Make ``parser`` skip the payload decode, CRC and signature check of unwanted ids.
+
+    pymavlink calls ``self.decode(frame)`` once per complete frame, after its own framing and
+    resynchronisation; an instance attribute shadows the method for this parser only, for the
+    plain codec and for :class:`VerifyingMAVLink` alike. A skipped frame is never acted on, so
+    neither its CRC nor its signature matters (and a signed link's state is not touched).
+    """
+    decode: Callable[[bytearray], Any] = parser.decode
+
+    def filtered(frame: bytearray) -> Any:
+        # MAVLink 2: 24-bit id at bytes 7-9; MAVLink 1: 8-bit id at byte 5. pymavlink only
+        # hands over frames of at least header + CRC, so the id is always there.
+        msg_id = frame[7] | frame[8] << 8 | frame[9] << 16 if frame[0] == 0xFD else frame[5]
+        if msg_id in wanted:
+            return decode(frame)
+        return SkippedFrame(msg_id)
+
+    parser.decode = filtered
+
+
 def numeric_fields(msg: Any) -> dict[str, float]:
     """The numeric scalar fields of a decoded message (strings and arrays left out)."""
     out: dict[str, float] = {}
@@ -133,6 +168,12 @@ class MavlinkSession:
         silence_timeout_s: optionally also False after this long without *any* autopilot
             message (ArduSub streams ATTITUDE at 10 Hz, so a dead downlink shows in a few
             hundred ms instead of three missed 1 Hz heartbeats).
+        decode: the message names to decode (``None``: all). Frames of other ids are framed
+            and counted in :attr:`skipped` but not decoded: ArduSub streams ~100 messages a
+            second, most of which nothing on board reads. HEARTBEAT is always decoded.
+
+    Raises:
+        ValueError: an unknown message name in ``decode``.
     """
 
     def __init__(
@@ -144,6 +185,7 @@ class MavlinkSession:
         target_component: int = 1,
         heartbeat_timeout_s: float = 3.0,
         silence_timeout_s: float | None = None,
+        decode: Iterable[str] | None = None,
     ) -> None:
         self.source_system = source_system
         self.source_component = source_component
@@ -157,10 +199,16 @@ class MavlinkSession:
         # Without robust parsing pymavlink raises on the first non-MAVLink byte, and ArduSub's
         # TCP console starts with ~170 bytes of plain text (contract, "Link and identity").
         self._rx.robust_parsing = True
+        self._decode: frozenset[int] | None = (
+            None if decode is None else frozenset({0, *(message_id(n) for n in decode)})
+        )
+        if self._decode is not None:
+            _decode_only(self._rx, self._decode)
         self.autopilot: AutopilotState | None = None
         self.bad_frames = 0
         self.received = 0
         self.foreign = 0  # frames from other systems/components (a GCS, BlueOS services)
+        self.skipped = 0  # frames of ids not in ``decode``, from anyone
         #: Signature outcomes once signing is enabled (``None``: unsigned session).
         self.signing: SigningCounters | None = None
         #: When the first frame failed the signature check (``None``: none did).
@@ -197,6 +245,8 @@ class MavlinkSession:
             counters=self.signing,
             accept_unsigned=None if accept_unsigned else ARDUPILOT_UNSIGNED_OK,
         )
+        if self._decode is not None:
+            _decode_only(self._rx, self._decode)
 
     @property
     def signs(self) -> bool:
@@ -215,12 +265,15 @@ class MavlinkSession:
         Returns:
             The decoded messages that came from the autopilot (sysid/compid as configured);
             undecodable bytes are counted in :attr:`bad_frames`, others' frames in
-            :attr:`foreign`.
+            :attr:`foreign`, frames not asked for (``decode``) in :attr:`skipped`.
         """
         messages = self._rx.parse_buffer(data) or []
         out = []
         for msg in messages:
             kind = msg.get_type()
+            if kind == "SKIPPED":
+                self.skipped += 1
+                continue
             if kind == "BAD_DATA":
                 self.bad_frames += 1
                 if self.first_rejected_at is None and self.signing and self.signing.rejected:

@@ -95,6 +95,30 @@ BAD = [
         ["app.control_trigger.0 = ''", "at least 1 character"],
     ),
     (
+        "telemetry-unknown-message",
+        GOOD.replace(
+            'connection = "udpin:127.0.0.1:14550"',
+            'connection = "udpin:127.0.0.1:14550"\ntelemetry = ["ATTITUDE", "VFR_HUDD"]',
+        ),
+        ["vehicle.telemetry = ['ATTITUDE', 'VFR_HUDD']", "'VFR_HUDD' is not a MAVLink message"],
+    ),
+    (
+        "stream-unknown-message",
+        GOOD.replace(
+            'connection = "udpin:127.0.0.1:14550"',
+            'connection = "udpin:127.0.0.1:14550"\n[vehicle.streams]\nATTITUDEE = 10.0',
+        ),
+        ["vehicle.streams = {'ATTITUDEE': 10.0}", "'ATTITUDEE' is not a MAVLink message"],
+    ),
+    (
+        "stream-rate-out-of-range",
+        GOOD.replace(
+            'connection = "udpin:127.0.0.1:14550"',
+            'connection = "udpin:127.0.0.1:14550"\n[vehicle.streams]\nATTITUDE = 500.0',
+        ),
+        ["vehicle.streams = {'ATTITUDE': 500.0}", "ATTITUDE = 500.0: need 0 < Hz <= 200"],
+    ),
+    (
         "bad-literal",
         GOOD.replace('log_level = "info"', 'log_level = "loud"'),
         ["app.log_level = 'loud'", "'debug', 'info', 'warning' or 'error'"],

@@ -130,3 +130,52 @@ def test_silence_timeout_needs_any_message_not_only_heartbeats() -> None:
     attitude = fake.attitude_encode(0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0)
     session.receive(bytes(attitude.pack(fake)), 10.35)
     assert session.link_up(10.6)
+
+
+def _autopilot_frames() -> tuple[bytes, bytes, bytes]:
+    ap = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
+    return (
+        bytes(ap.attitude_encode(1000, 0.1, 0.2, 0.3, 0.0, 0.0, 0.0).pack(ap)),
+        bytes(ap.vibration_encode(1000, 0.1, 0.1, 0.1, 0, 0, 0).pack(ap)),
+        bytes(ap.heartbeat_encode(12, 3, 209, 19, 4, 3).pack(ap)),
+    )
+
+
+def test_decode_only_the_named_messages_and_count_the_rest() -> None:
+    attitude, vibration, heartbeat = _autopilot_frames()
+    session = MavlinkSession(decode=["ATTITUDE"])
+    # One datagram of three frames, the middle one (VIBRATION) not asked for; and a VIBRATION
+    # with a broken CRC: skipped too, since it is never acted on. HEARTBEAT is always decoded.
+    broken = bytearray(vibration)
+    broken[-1] ^= 0xFF
+    got = session.receive(attitude + vibration + heartbeat + bytes(broken), 1.0)
+    assert [m.get_type() for m in got] == ["ATTITUDE", "HEARTBEAT"]
+    assert (session.skipped, session.received, session.bad_frames) == (2, 2, 0)
+    assert session.autopilot is not None
+    everything = MavlinkSession()
+    got = everything.receive(attitude + vibration + heartbeat + bytes(broken), 1.0)
+    assert [m.get_type() for m in got] == ["ATTITUDE", "VIBRATION", "HEARTBEAT"]
+    assert (everything.skipped, everything.bad_frames) == (0, 1)
+    with pytest.raises(ValueError, match="unknown MAVLink message 'ATITUDE'"):
+        MavlinkSession(decode=["ATITUDE"])
+
+
+def test_decode_filter_survives_enabling_signing() -> None:
+    key = bytes(range(32))
+    ap = MavlinkSession(source_system=1, source_component=1, target_system=255)
+    ap.enable_signing(key, link_id=2, timestamp=1000)
+    ours = MavlinkSession(decode=["ATTITUDE"])
+    ours.enable_signing(key, link_id=1, timestamp=1000)
+    tx = ap._tx  # the autopilot side's signing encoder
+    frames = [
+        bytes(tx.attitude_encode(1000, 0.1, 0.2, 0.3, 0.0, 0.0, 0.0).pack(tx)),
+        bytes(tx.vibration_encode(1000, 0.1, 0.1, 0.1, 0, 0, 0).pack(tx)),
+        bytes(tx.heartbeat_encode(12, 3, 209, 19, 4, 3).pack(tx)),
+    ]
+    assert all(f[2] & 0x01 for f in frames)  # all signed
+    got = ours.receive(b"".join(frames), 1.0)
+    assert [m.get_type() for m in got] == ["ATTITUDE", "HEARTBEAT"]
+    assert ours.skipped == 1 and ours.signing is not None and ours.signing.good == 2
+    # An unsigned ATTITUDE is still refused: the filter does not open a way around the check.
+    attitude, _, _ = _autopilot_frames()
+    assert ours.receive(attitude, 1.1) == [] and ours.bad_frames == 1
