@@ -38,28 +38,32 @@ def _sum9(v: Sequence[float]) -> float:
     return ((v[0] + v[1]) + (v[2] + v[3])) + ((v[4] + v[5]) + (v[6] + v[7])) + v[8]
 
 
+def _dot9(f: Sequence[float], v: Sequence[float]) -> float:
+    # _sum9 of the products f[i] * v[i], without the intermediate list.
+    return (
+        ((f[0] * v[0] + f[1] * v[1]) + (f[2] * v[2] + f[3] * v[3]))
+        + ((f[4] * v[4] + f[5] * v[5]) + (f[6] * v[6] + f[7] * v[7]))
+        + f[8] * v[8]
+    )
+
+
 def _div(num: float, den: float) -> float:
     # rovapp.fuzzy._reduce_core._safe_div on scalars.
     return num / den if den > 0 else 0.0
 
 
-def _rising(x: float, a: float, b: float) -> float:
-    # rovapp.fuzzy.membership._rising on scalars (the shoulder test wins, as in np.where).
+_RAMP, _ONE, _STEP = 0, 1, 2
+
+
+def _shoulder(a: float, b: float) -> tuple[int, float, float]:
+    # How membership._rising(x, a, b) evaluates on one float, decided once: (ramp, a, width),
+    # (one, ., .) for a -inf shoulder, (step, b, b) for a zero or non-finite width.
     if a == _NEG_INF:
-        return 1.0
+        return _ONE, 0.0, 0.0
     width = b - a
     if math.isfinite(width) and width > 0:
-        v = x - a
-        v = v if v > 0.0 else 0.0
-        v = v if v < width else width
-        return v / width
-    return 1.0 if x >= b else 0.0
-
-
-def _triangle(x: float, a: float, b: float, c: float) -> float:
-    left = _rising(x, a, b)
-    right = _rising(-x, -c, -b)
-    return left if left < right else right
+        return _RAMP, a, width
+    return _STEP, b, b
 
 
 class ScalarIT2PD:
@@ -89,42 +93,65 @@ class ScalarIT2PD:
         self._y_minus_min = [float(v) for v in (y - lo)[0]]
         self._max_minus_y = [float(v) for v in (hi - y)[0]]
         self._fallback = fallback
+        # The six triangles (three upper, three lower) as their two shoulders, each reduced
+        # once to what membership._rising computes from (a, b): its kind and the width b - a,
+        # so a grade is a few float operations instead of three calls (runs on every reading).
+        self._shoulders = [
+            (_shoulder(a, b), _shoulder(-c, -b)) for a, b, c in self._upper + self._lower
+        ]
 
     def _grades(self, x: float) -> tuple[list[float], list[float]]:
-        upper = [_triangle(x, a, b, c) for a, b, c in self._upper]
-        lower = [
-            h * _triangle(x, a, b, c)
-            for h, (a, b, c) in zip(self._height, self._lower, strict=True)
-        ]
-        return lower, upper
+        grades = []
+        nx = -x
+        for (kl, al, wl), (kr, ar, wr) in self._shoulders:
+            # triangle(x, a, b, c) = min(rising(x, a, b), rising(-x, -c, -b)), written out.
+            if kl == _RAMP:
+                v = x - al
+                v = v if v > 0.0 else 0.0
+                v = v if v < wl else wl
+                left = v / wl
+            elif kl == _ONE:
+                left = 1.0
+            else:  # a step at b (wl holds b)
+                left = 1.0 if x >= wl else 0.0
+            if kr == _RAMP:
+                v = nx - ar
+                v = v if v > 0.0 else 0.0
+                v = v if v < wr else wr
+                right = v / wr
+            elif kr == _ONE:
+                right = 1.0
+            else:
+                right = 1.0 if nx >= wr else 0.0
+            grades.append(left if left < right else right)
+        h0, h1, h2 = self._height
+        return [h0 * grades[3], h1 * grades[4], h2 * grades[5]], grades[:3]
 
     def infer(self, e_scaled: float, de_scaled: float) -> float:
         """Crisp rule output U(E, ΔE): midpoint of the Wu–Mendel endpoint estimates."""
         lo_e, up_e = self._grades(e_scaled)
         lo_d, up_d = self._grades(de_scaled)
-        fl = [a * b for a in lo_e for b in lo_d]
         fu = [a * b for a in up_e for b in up_d]
         top = max(fu)
         top = top if top > 0 else 1.0
-        fl = [v / top for v in fl]
-        fu = [v / top for v in fu]
-        fl = [0.0 if v < _TINY else v for v in fl]
-        fu = [0.0 if v < _TINY else v for v in fu]
+        # Products, normalisation and the tiny-cut in one pass each (same operations, in order).
+        fl = [0.0 if (v := a * b / top) < _TINY else v for a in lo_e for b in lo_d]
+        fu = [0.0 if (v := u / top) < _TINY else v for u in fu]
         if not any(v > 0 for v in fl):
             return self._fallback(e_scaled, de_scaled)
         y = self._y
         sl, su = _sum9(fl), _sum9(fu)
-        l0 = _div(_sum9([f * v for f, v in zip(fl, y, strict=True)]), sl)
-        lm = _div(_sum9([f * v for f, v in zip(fu, y, strict=True)]), su)
+        l0 = _div(_dot9(fl, y), sl)
+        lm = _div(_dot9(fu, y), su)
         # Crisp consequents: the right-end sums are the left-end sums (r0 = lm, rm = l0).
         l_in = l0 if l0 < lm else lm
         r_in = lm if lm > l0 else l0
         up_spread = self._y_minus_min
         down_spread = self._max_minus_y
-        pl = _sum9([f * v for f, v in zip(fl, up_spread, strict=True)])
-        ql = _sum9([f * v for f, v in zip(fu, down_spread, strict=True)])
-        pr = _sum9([f * v for f, v in zip(fu, up_spread, strict=True)])
-        qr = _sum9([f * v for f, v in zip(fl, down_spread, strict=True)])
+        pl = _dot9(fl, up_spread)
+        ql = _dot9(fu, down_spread)
+        pr = _dot9(fu, up_spread)
+        qr = _dot9(fl, down_spread)
         spread = _div(_sum9([u - v for u, v in zip(fu, fl, strict=True)]), su)
         l_out = l_in - spread * _div(pl, sl) * _div(ql, pl + ql)
         r_out = r_in + spread * _div(qr, sl) * _div(pr, pr + qr)

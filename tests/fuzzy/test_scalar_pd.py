@@ -4,10 +4,13 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from rovapp.fuzzy._scalar import ScalarIT2PD
 from rovapp.fuzzy.controllers import IT2FuzzyPD, IT2FuzzyPDConfig
+from rovapp.fuzzy.sets import IT2Triangular
 
 _inputs = st.one_of(
     st.floats(-3.0, 3.0, allow_nan=False),
@@ -43,3 +46,20 @@ def test_default_controller_trajectory_matches_the_numpy_path() -> None:
 def test_other_reducers_keep_the_numpy_path() -> None:
     assert IT2FuzzyPD(IT2FuzzyPDConfig(reducer="km"))._scalar is None
     assert IT2FuzzyPD(IT2FuzzyPDConfig(reducer="nie_tan"))._scalar is None
+
+
+@settings(max_examples=200, deadline=None)
+@given(x=_inputs, fou=st.floats(0.0, 0.9), height=st.floats(0.05, 1.0))
+def test_scalar_grades_equal_the_sets_membership_for_every_shoulder_kind(
+    x: float, fou: float, height: float
+) -> None:
+    # Ramps, -inf/+inf shoulders and vertical edges (a == b, b == c: steps), upper and lower.
+    for a, b, c in (
+        ([-math.inf, -1.0, 0.0], [-1.0, -1.0, 0.5], [0.0, 0.0, 0.5]),
+        ([-1.0, 0.0, 0.5], [-1.0, 0.5, 0.5], [0.0, 0.5, math.inf]),
+    ):
+        sets = IT2Triangular.from_fou(a, b, c, fou=fou, lower_height=height)
+        lower, upper = ScalarIT2PD(sets, np.zeros((1, 9)), lambda e, de: 0.0)._grades(x)
+        ref_lower, ref_upper = sets.membership(x)
+        assert all(map(_same, lower, ref_lower.tolist()))
+        assert all(map(_same, upper, ref_upper.tolist()))
