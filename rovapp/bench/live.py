@@ -241,18 +241,25 @@ async def _processes(base: Path, seconds: float) -> dict[str, Any]:
                 ready = await asyncio.wait_for(_ready_line(run.stderr), 60.0)
                 startup = time.monotonic() - t_spawn if ready else None
                 drain = asyncio.create_task(run.stderr.read(), name="bench.run-stderr")
-                c0, t0 = process_cpu_s(run.pid), time.monotonic()
+                c0, s0, t0 = process_cpu_s(run.pid), process_cpu_s(sim.pid), time.monotonic()
                 await asyncio.sleep(seconds)
-                c1, t1 = process_cpu_s(run.pid), time.monotonic()
+                c1, s1, t1 = process_cpu_s(run.pid), process_cpu_s(sim.pid), time.monotonic()
                 rss_run, rss_sim = peak_rss_mb(run.pid), peak_rss_mb(sim.pid)
             finally:
                 await stop_process(run)
                 if drain is not None:
                     await drain
     share = None if c0 is None or c1 is None else (c1 - c0) / (t1 - t0)
+    sim_share = None if s0 is None or s1 is None else (s1 - s0) / (t1 - t0)
     return {
         "startup_to_ready_s": startup,
         "run_cpu_share_of_one_core": share,
+        # The simulator serves the same messages over the same window: the ratio moves far
+        # less with the machine's load than either share (both processes see the same load).
+        "sim_cpu_share_of_one_core": sim_share,
+        "ratios": {
+            "cpu_run/sim": None if share is None or not sim_share else share / sim_share,
+        },
         "measured_s": t1 - t0,
         "peak_rss_mb": {"rovapp run": rss_run, "rovapp sim": rss_sim},
         "run_exit_status": run.returncode,
@@ -260,7 +267,7 @@ async def _processes(base: Path, seconds: float) -> dict[str, Any]:
 
 
 def process_figures(base: Path, seconds: float = 20.0) -> dict[str, Any]:
-    """``rovapp run`` as a process: start-up to READY, CPU share, peak RSS (and the sim's).
+    """``rovapp run`` as a process: start-up to READY, CPU share and peak RSS, next to the sim's.
 
     Args:
         base: the config to run (ports are moved to free ones).

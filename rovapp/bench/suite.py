@@ -22,14 +22,14 @@ SECTIONS = ("classifier", "reducers", "controllers", "simulator", "latency", "pr
 def _runners(config: Path, quick: bool) -> dict[str, Callable[[], dict[str, Any]]]:
     from rovapp.bench import classifier, controllers, live, simulator  # noqa: PLC0415
 
-    live_s = 2.0 if quick else 20.0
+    live_s = 2.0 if quick else 30.0
     return {
         "classifier": lambda: classifier.classifier_figures(quick),
         "reducers": lambda: classifier.reducer_figures(quick),
         "controllers": lambda: controllers.controller_figures(quick),
         "simulator": lambda: simulator.simulator_figures(config, quick),
         # 60 s: ~2,000 readings, so the p99 rests on ~20 samples rather than 7.
-        "latency": lambda: live.latency_figures(config, 3 * live_s, 0.5 if quick else 2.0),
+        "latency": lambda: live.latency_figures(config, 2 * live_s, 0.5 if quick else 2.0),
         "processes": lambda: live.process_figures(config, live_s),
     }
 
