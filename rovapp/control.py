@@ -188,7 +188,8 @@ class ControlLoop:
         self.bus.publish(Topics.FUSED, fused)
         self.bus.publish(
             Topics.ARBITER_DEBUG,
-            ArbiterDebug(now, dict(result.rule_strengths), activations, fused),
+            # evaluate() builds a new strengths dict every cycle: no copy needed.
+            ArbiterDebug(now, result.rule_strengths, activations, fused),
         )
         for behaviour in self.behaviours:
             if effective[behaviour.name] > 0.0:

@@ -56,6 +56,9 @@ _LATCHING = frozenset({Reaction.ABORT, Reaction.SURFACE, Reaction.DISARM})
 _STATUS_PERIOD_S = 1.0
 _EVENTS_KEPT = 1000
 #: Health records name drivers by their config table; the watches by what they measure.
+#: Telemetry the supervisor reads: the leak flag, and the dead-thruster detector's effort and
+#: response.
+_TELEMETRY_READ = frozenset({"SYS_STATUS", "ATTITUDE", "SERVO_OUTPUT_RAW"})
 _HEALTH_NAMES = {"compass": "heading"}
 _HEADINGS_KEPT = 4096
 #: The Ping1D's wall-check hysteresis: no phantom to ride through (it reports nothing inside
@@ -212,7 +215,13 @@ class SafetySupervisor:
             ("sonar", self.bus.queue(Topics.SONAR, "safety", 256)),
             ("heading", self.bus.queue(Topics.HEADING, "safety", 256)),
             ("depth", self.bus.queue(Topics.DEPTH, "safety", 256)),
-            ("telemetry", self.bus.queue(Topics.TELEMETRY, "safety", 1024)),
+            # Only what _drain reads: the other ~30 telemetry messages a second stay out.
+            (
+                "telemetry",
+                self.bus.queue(
+                    Topics.TELEMETRY, "safety", 1024, accept=lambda m: m.name in _TELEMETRY_READ
+                ),
+            ),
             ("health", self.bus.queue(Topics.HEALTH, "safety", 256)),
         ]
         self._rejected: dict[str, int] = {}
@@ -363,10 +372,13 @@ class SafetySupervisor:
             self._close_since = now
         if now - self._close_since >= c.wall_hold_s:
             d, what = min(near, key=lambda x: x[0])  # ties: the first (180°)
-            found[("wall_too_close", "wall")] = (r.wall_too_close, f"{d:.2f} m ({what})")
+            by = "ping1d" if what is None else f"sonar {what:g}°"
+            found[("wall_too_close", "wall")] = (r.wall_too_close, f"{d:.2f} m ({by})")
 
-    def _wall_ranges(self, now: float) -> list[tuple[float, str, float]]:
-        """Fresh ranges to the followed wall: (metres, what measured it, its clear level).
+    def _wall_ranges(self, now: float) -> list[tuple[float, float | None, float]]:
+        """Fresh ranges to the followed wall: (metres, sonar angle or ``None``, clear level).
+
+        ``None`` stands for the Ping1D. This runs every check, so labels wait for a fault.
 
         The sonar beams within ``wall_beam_tolerance_deg`` of perpendicular (180°) and the
         Ping1D (its beam looks at the followed wall); the forward beams see the next wall at
@@ -374,18 +386,18 @@ class SafetySupervisor:
         """
         c = self.config
         sonar_clear = c.min_wall_distance_m + c.wall_clear_margin_m
-        seen: list[tuple[float, str, float]] = []
+        seen: list[tuple[float, float | None, float]] = []
         scan = self.bus.last(Topics.SONAR)
         if scan is not None and now - scan.stamp <= c.wall_max_age_s:
             seen += [
-                (d, f"sonar {a:g}°", sonar_clear)
+                (d, a, sonar_clear)
                 for a, d in zip(scan.angles_deg, scan.ranges_m, strict=False)
                 if abs(a - 180.0) <= c.wall_beam_tolerance_deg and math.isfinite(d) and d >= 0
             ]
         ping = self.bus.last(Topics.PING1D)
         fresh = ping is not None and now - ping.stamp <= c.wall_max_age_s
         if ping is not None and fresh and math.isfinite(ping.distance_m) and ping.distance_m >= 0:
-            seen.append((ping.distance_m, "ping1d", c.min_wall_distance_m + _PING1D_HYSTERESIS_M))
+            seen.append((ping.distance_m, None, c.min_wall_distance_m + _PING1D_HYSTERESIS_M))
         return seen
 
     def _heading_swing(self, now: float) -> float:
