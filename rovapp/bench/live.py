@@ -159,10 +159,17 @@ async def _in_process(config: Path, warmup_s: float, seconds: float) -> dict[str
     rates["rc_override"] = len(window(transport.sent)) / (t1 - t0)
     # Why the loop cycled and why a frame left: a reading (or a new command) vs the period.
     rates |= {k: (counts1[k] - counts0[k]) / (t1 - t0) for k in counts0}
+    # The same chain per sensor: which reading's path makes the tail.
+    by_topic = {
+        name: _ms(
+            _chain(window(bus.times[name]), bus.times["arbiter.fused"], transport.sent)["total"]
+        )
+        for name in SENSOR_TOPICS
+    }
     return {
         "seconds": t1 - t0,
         "rates_hz": rates,
-        "latency": {k: _ms(v) for k, v in chains.items()},
+        "latency": {k: _ms(v) for k, v in chains.items()} | {"by_topic": by_topic},
         "cpu_share_of_one_core": (c1 - c0) / (t1 - t0),
     }
 
