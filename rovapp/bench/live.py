@@ -8,8 +8,8 @@
   experiences, including any wait for the control loop or the output stage. Both parts are
   reported too, and the same figures for the fixed-rate peer (``control_trigger = []``).
 * :func:`process_figures` runs ``rovapp run`` as its own process (what a user runs): time to
-  its ``running`` log line, its CPU time over wall time, and its peak RSS next to the
-  simulator's.
+  its ``running`` log line, its CPU time over wall time on the idle machine and next to a
+  lowest-priority background load, and its peak RSS next to the simulator's.
 """
 
 from __future__ import annotations
@@ -17,6 +17,8 @@ from __future__ import annotations
 import asyncio
 import bisect
 import json
+import os
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -232,6 +234,39 @@ async def _ready_line(stream: asyncio.StreamReader) -> bool:
     return False
 
 
+#: A busy loop at the lowest priority: it keeps every core out of its idle state without taking
+#: CPU from anything else (a nice-19 task gets ~1.5 % of a core next to a nice-0 one).
+_BACKGROUND_LOAD = "import os\nos.nice(19)\nwhile True:\n    pass\n"
+
+
+async def _shares(run_pid: int, sim_pid: int, seconds: float) -> tuple[float | None, float | None]:
+    c0, s0, t0 = process_cpu_s(run_pid), process_cpu_s(sim_pid), time.monotonic()
+    await asyncio.sleep(seconds)
+    c1, s1, t1 = process_cpu_s(run_pid), process_cpu_s(sim_pid), time.monotonic()
+    run = None if c0 is None or c1 is None else (c1 - c0) / (t1 - t0)
+    sim = None if s0 is None or s1 is None else (s1 - s0) / (t1 - t0)
+    return run, sim
+
+
+async def _with_background_load(
+    run_pid: int, sim_pid: int, seconds: float
+) -> tuple[float | None, float | None]:
+    hogs = [
+        await asyncio.create_subprocess_exec(sys.executable, "-c", _BACKGROUND_LOAD)
+        for _ in range(os.cpu_count() or 1)
+    ]
+    try:
+        await asyncio.sleep(1.0)  # the load is running everywhere
+        return await _shares(run_pid, sim_pid, seconds)
+    finally:
+        for hog in hogs:
+            await stop_process(hog)
+
+
+def _ratio(a: float | None, b: float | None) -> float | None:
+    return None if a is None or not b else a / b
+
+
 async def _processes(base: Path, seconds: float) -> dict[str, Any]:
     with tempfile.TemporaryDirectory(prefix="rovapp-bench-") as tmp:
         config = bench_config(base, Path(tmp))
@@ -248,26 +283,30 @@ async def _processes(base: Path, seconds: float) -> dict[str, Any]:
                 ready = await asyncio.wait_for(_ready_line(run.stderr), 60.0)
                 startup = time.monotonic() - t_spawn if ready else None
                 drain = asyncio.create_task(run.stderr.read(), name="bench.run-stderr")
-                c0, s0, t0 = process_cpu_s(run.pid), process_cpu_s(sim.pid), time.monotonic()
-                await asyncio.sleep(seconds)
-                c1, s1, t1 = process_cpu_s(run.pid), process_cpu_s(sim.pid), time.monotonic()
+                share, sim_share = await _shares(run.pid, sim.pid, seconds)
+                busy, sim_busy = await _with_background_load(run.pid, sim.pid, seconds)
                 rss_run, rss_sim = peak_rss_mb(run.pid), peak_rss_mb(sim.pid)
             finally:
                 await stop_process(run)
                 if drain is not None:
                     await drain
-    share = None if c0 is None or c1 is None else (c1 - c0) / (t1 - t0)
-    sim_share = None if s0 is None or s1 is None else (s1 - s0) / (t1 - t0)
     return {
         "startup_to_ready_s": startup,
+        # An otherwise idle machine: every wake-up also pays for the core leaving its idle
+        # state (on this VM about a third of the app's CPU time; bench/asyncio_floor.py).
         "run_cpu_share_of_one_core": share,
-        # The simulator serves the same messages over the same window: the ratio moves far
+        # The same app with every core kept busy by a nice-19 load, as on a vehicle that
+        # streams video: the app's own cost without the idle-exit penalty.
+        "run_cpu_share_of_one_core_busy_machine": busy,
+        # The simulator serves the same messages over the same windows: the ratio moves far
         # less with the machine's load than either share (both processes see the same load).
         "sim_cpu_share_of_one_core": sim_share,
+        "sim_cpu_share_of_one_core_busy_machine": sim_busy,
         "ratios": {
-            "cpu_run/sim": None if share is None or not sim_share else share / sim_share,
+            "cpu_run/sim": _ratio(share, sim_share),
+            "cpu_run_idle/busy_machine": _ratio(share, busy),
         },
-        "measured_s": t1 - t0,
+        "measured_s": seconds,
         "peak_rss_mb": {"rovapp run": rss_run, "rovapp sim": rss_sim},
         "run_exit_status": run.returncode,
     }
@@ -275,6 +314,10 @@ async def _processes(base: Path, seconds: float) -> dict[str, Any]:
 
 def process_figures(base: Path, seconds: float = 20.0) -> dict[str, Any]:
     """``rovapp run`` as a process: start-up to READY, CPU share and peak RSS, next to the sim's.
+
+    The CPU shares are measured twice, ``seconds`` each: on the otherwise idle machine, then
+    with a lowest-priority busy loop on every core (a vehicle's video streaming keeps its cores
+    busy; an idle core makes every wake-up dearer).
 
     Args:
         base: the config to run (ports are moved to free ones).

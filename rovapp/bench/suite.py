@@ -88,7 +88,22 @@ def _get(data: dict[str, Any], *path: str) -> Any:
 #: (name, section path, comparison, target, unit, scales on a Pi 3 as: "cpu" | "speed" | None)
 TARGETS: tuple[tuple[str, tuple[str, ...], str, float, str, str | None], ...] = (
     ("end-to-end latency p99", ("latency", "latency", "total", "p99_ms"), "<=", 2.0, "ms", None),
-    ("whole app CPU share", ("processes", "run_cpu_share_of_one_core"), "<=", 0.05, "core", "cpu"),
+    (
+        "whole app CPU share, idle machine",
+        ("processes", "run_cpu_share_of_one_core"),
+        "<=",
+        0.05,
+        "core",
+        "cpu",
+    ),
+    (
+        "whole app CPU share, cores kept busy (as next to video streaming)",
+        ("processes", "run_cpu_share_of_one_core_busy_machine"),
+        "<=",
+        0.05,
+        "core",
+        "cpu",
+    ),
     (
         "peak RSS of rovapp run",
         ("processes", "peak_rss_mb", "rovapp run"),

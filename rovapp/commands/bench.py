@@ -23,8 +23,9 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         "machine's description and the issue-9 targets: classifier CV and prediction for the "
         "five models, type-reducer ratios, controller/arbiter/control-cycle cost, end-to-end "
         "control latency and CPU share at nominal rates against `rovapp sim` (next to the "
-        "fixed-rate loop, control_trigger = [], as a peer), peak RSS and "
-        "start-up time of `rovapp run`, and the lockstep real-time factors. Takes a few "
+        "fixed-rate loop, control_trigger = [], as a peer), the CPU share, peak RSS and "
+        "start-up time of `rovapp run` as its own process (CPU on the idle machine and with "
+        "every core kept busy by a nice-19 load), and the lockstep real-time factors. Takes a few "
         "minutes; --quick is a smoke run whose figures are not meaningful. Exit 0 when it ran "
         "(missed targets are reported, not failed), 1 when a section could not run.",
     )
