@@ -9,6 +9,7 @@ simulator advances it, so a five-minute mission runs in seconds, deterministical
 from __future__ import annotations
 
 import asyncio
+import contextvars
 import heapq
 import itertools
 import time
@@ -74,6 +75,46 @@ class WallClock:
         return asyncio.get_running_loop().call_at(deadline, callback)
 
 
+class _Sleeper(Protocol):
+    # what the heap holds: a sleeping task's future or a call_at timer
+    def done(self) -> bool: ...
+    def set_result(self, result: None, /) -> None: ...
+
+
+class _VirtualTimer:
+    """A :meth:`VirtualClock.call_at` callback waiting in the clock's heap.
+
+    Lighter than the future it replaces (a future, a done-callback closure and, on cancel, a
+    loop pass to run that closure for nothing): the app arms and cancels one per bounded wait
+    (:class:`rovapp.wakeup.Wakeup`), ~120 a simulated second. Firing schedules the callback
+    with ``call_soon`` in the context it was armed in, where the future's done-callback ran.
+    """
+
+    __slots__ = ("_callback", "_context", "_done", "_loop")
+
+    def __init__(self, loop: asyncio.AbstractEventLoop, callback: Callable[[], None]) -> None:
+        self._loop = loop
+        self._callback = callback
+        self._context = contextvars.copy_context()
+        self._done = False
+
+    def cancel(self) -> bool:
+        """Do not run the callback; False if it already ran or was cancelled."""
+        if self._done:
+            return False
+        self._done = True
+        return True
+
+    def done(self) -> bool:
+        """Whether the timer fired or was cancelled."""
+        return self._done
+
+    def set_result(self, result: None, /) -> None:
+        """Fire: run the callback on the loop's next pass (the clock reached the deadline)."""
+        self._done = True
+        self._loop.call_soon(self._callback, context=self._context)
+
+
 class VirtualClock:
     """Virtual time that only moves when :meth:`advance` is awaited.
 
@@ -92,7 +133,7 @@ class VirtualClock:
     def __init__(self, start: float = 0.0, *, settle_rounds: int = 1000) -> None:
         self._now = float(start)
         self._settle_rounds = settle_rounds
-        self._sleepers: list[tuple[float, int, asyncio.Future[None]]] = []
+        self._sleepers: list[tuple[float, int, _Sleeper]] = []
         self._counter = itertools.count()
 
     def now(self) -> float:
@@ -125,13 +166,12 @@ class VirtualClock:
 
     def call_at(self, deadline: float, callback: Callable[[], None]) -> Timer:
         """Run ``callback`` when virtual time reaches ``deadline`` (soon, if it has already)."""
-        fut: asyncio.Future[None] = asyncio.get_running_loop().create_future()
-        fut.add_done_callback(lambda f: None if f.cancelled() else callback())
+        timer = _VirtualTimer(asyncio.get_running_loop(), callback)
         if deadline <= self._now:
-            fut.set_result(None)
+            timer.set_result(None)
         else:
-            heapq.heappush(self._sleepers, (deadline, next(self._counter), fut))
-        return fut  # a cancelled future is dropped from the heap lazily
+            heapq.heappush(self._sleepers, (deadline, next(self._counter), timer))
+        return timer  # a cancelled timer is dropped from the heap lazily
 
     async def advance(self, delta: float) -> None:
         """Move time forward by ``delta`` seconds, waking every sleeper due on the way."""
@@ -143,14 +183,30 @@ class VirtualClock:
     async def advance_to(self, target: float) -> None:
         """Move time forward to ``target``, waking sleepers in deadline order."""
         await self.settle()
-        while (deadline := self.next_deadline()) is not None and deadline <= target:
-            self._now = max(self._now, deadline)
-            while self._sleepers and self._sleepers[0][0] <= self._now:
-                _, _, fut = heapq.heappop(self._sleepers)
+        while self.wake_next(target):
+            await self.settle()
+
+    def wake_next(self, target: float) -> bool:
+        """One step of :meth:`advance_to`, without awaiting: wake the next instant's sleepers.
+
+        If a sleeper is due at or before ``target``, move to the earliest such deadline,
+        complete every sleeper due then (their tasks run on the event loop's next pass) and
+        return True. Otherwise move to ``target`` and return False. A driver that calls this
+        whenever the event loop has nothing ready advances time exactly as :meth:`advance_to`
+        does (``rovapp.demo.lockstep`` does, from its event loop's selector).
+        """
+        sleepers = self._sleepers
+        while sleepers and sleepers[0][2].done():
+            heapq.heappop(sleepers)  # cancelled sleepers are dropped lazily
+        if sleepers and sleepers[0][0] <= target:
+            now = self._now = max(self._now, sleepers[0][0])
+            while sleepers and sleepers[0][0] <= now:
+                fut = heapq.heappop(sleepers)[2]
                 if not fut.done():
                     fut.set_result(None)
-            await self.settle()
+            return True
         self._now = max(self._now, target)
+        return False
 
     async def settle(self) -> None:
         """Yield to the event loop until no callback is ready (bounded by ``settle_rounds``)."""

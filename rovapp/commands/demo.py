@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import asyncio
 import json
 import sys
 import tomllib
@@ -119,7 +118,7 @@ def _run(args: argparse.Namespace) -> int:
     if args.compare:
         return _compare(args, path, data)
     loaded = _variant(data, path, args.seed, args.direction, {}, obstacle=args.obstacle)
-    summary, trace = asyncio.run(_one(loaded, args.max_sim_s))
+    summary, trace = _run_one(loaded, args.max_sim_s)
     if args.out is not None:
         from rovapp.demo.plots import write_plots
 
@@ -140,6 +139,13 @@ def _run(args: argparse.Namespace) -> int:
         _print_summary(summary)
     ok = summary["circuits_completed"] >= summary["circuits_planned"] and summary["collisions"] == 0
     return 0 if ok else 1
+
+
+def _run_one(loaded: Any, max_sim_s: float) -> tuple[dict[str, Any], Any]:
+    # On the lockstep event loop: the same run, without an idle selector call per loop pass.
+    from rovapp.demo.lockstep import run_in_lockstep_loop
+
+    return run_in_lockstep_loop(_one(loaded, max_sim_s))
 
 
 async def _one(loaded: Any, max_sim_s: float) -> tuple[dict[str, Any], Any]:
@@ -188,7 +194,7 @@ def _compare(args: argparse.Namespace, path: Path, data: dict[str, Any]) -> int:
                 loaded = _variant(
                     data, path, seed, args.direction, overrides, obstacle=args.obstacle
                 )
-                summary, _ = asyncio.run(_one(loaded, args.max_sim_s))
+                summary, _ = _run_one(loaded, args.max_sim_s)
                 runs.append(summary)
                 print(
                     f"  {kind:4} noise {label:7} seed {seed}: {summary['circuits_completed']}/"

@@ -11,10 +11,12 @@ from __future__ import annotations
 import asyncio
 import math
 import random
+import selectors
 import time
-from collections.abc import Callable
+import weakref
+from collections.abc import Callable, Coroutine, Mapping
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, TypeVar
 
 from rovapp.app import App
 from rovapp.bus import Bus
@@ -28,9 +30,142 @@ from rovapp.sim.config import StartPose
 from rovapp.sim.runner import SimRunner
 
 if TYPE_CHECKING:
+    from _typeshed import FileDescriptorLike
+
     from rovapp.ops.recorder import Recorder
 
-__all__ = ["DemoResult", "random_start", "run_lockstep"]
+__all__ = [
+    "DemoResult",
+    "LockstepSelector",
+    "new_lockstep_loop",
+    "random_start",
+    "run_in_lockstep_loop",
+    "run_lockstep",
+]
+
+_T = TypeVar("_T")
+#: Event-loop passes between two real polls of the file descriptors while the loop is busy.
+_POLL_EVERY = 64
+
+
+class LockstepSelector(selectors.BaseSelector):
+    """The selector of the lockstep event loop: virtual time moves when the loop is idle.
+
+    A lockstep run makes ~330 event-loop passes per simulated second and none of them needs the
+    ``epoll_wait`` the standard selector makes: the bytes travel through in-memory pipes, and a
+    callback a thread hands over (``call_soon_threadsafe``: :func:`asyncio.to_thread` for model
+    loading, the MCAP recorder) is put on the loop's ready queue directly. So:
+
+    * while callbacks are ready (``select(0)``) or time is advancing, the descriptors are
+      polled only every ``poll_every`` passes (the self-pipe a thread writes to is drained, a
+      real socket would still be served, just a few passes later);
+    * when nothing is ready and :meth:`advance_to` is pending, time moves instead of blocking:
+      :meth:`VirtualClock.wake_next` wakes the next instant's sleepers, whose callbacks run in
+      this very pass, or the wait ends at its target. This is exactly what the clock's
+      :meth:`~rovapp.clock.VirtualClock.advance_to` does (wake once the loop has nothing ready),
+      without the advancing task's own pass per loop iteration, so a seeded run is the same;
+    * when nothing is ready and nothing advances (start-up, a thread at work), it blocks in the
+      real ``select`` like the standard loop.
+
+    Args:
+        poll_every: passes between two real polls while the loop is busy or advancing (>= 1).
+    """
+
+    def __init__(self, poll_every: int = _POLL_EVERY) -> None:
+        if poll_every < 1:
+            msg = f"poll_every must be >= 1, got {poll_every}"
+            raise ValueError(msg)
+        self._inner = selectors.DefaultSelector()
+        self._poll_every = poll_every
+        self._passes = 0
+        self._clock: VirtualClock | None = None
+        self._target = 0.0
+        self._waiter: asyncio.Future[None] | None = None
+        #: Real ``select`` calls made (a blocking wait or a poll).
+        self.polls = 0
+
+    def register(
+        self, fileobj: FileDescriptorLike, events: int, data: Any = None
+    ) -> selectors.SelectorKey:
+        """Register ``fileobj`` with the real selector."""
+        return self._inner.register(fileobj, events, data)
+
+    def unregister(self, fileobj: FileDescriptorLike) -> selectors.SelectorKey:
+        """Unregister ``fileobj`` from the real selector."""
+        return self._inner.unregister(fileobj)
+
+    def modify(
+        self, fileobj: FileDescriptorLike, events: int, data: Any = None
+    ) -> selectors.SelectorKey:
+        """Change what ``fileobj`` is watched for."""
+        return self._inner.modify(fileobj, events, data)
+
+    def get_map(self) -> Mapping[FileDescriptorLike, selectors.SelectorKey]:
+        """The real selector's file object map."""
+        return self._inner.get_map()
+
+    def close(self) -> None:
+        """Close the real selector."""
+        self._inner.close()
+
+    def select(self, timeout: float | None = None) -> list[tuple[selectors.SelectorKey, int]]:
+        """Called by the loop once per pass (``timeout`` 0: callbacks are ready); see above."""
+        idle = timeout is None or timeout > 0.0
+        waiter = self._waiter
+        if waiter is not None and waiter.done():  # finished, or its task was cancelled
+            waiter = self._waiter = None
+        if idle and waiter is None:
+            self._passes = 0
+            return self._poll(timeout)  # nothing to run and nothing to advance: block
+        self._passes += 1
+        if self._passes >= self._poll_every:
+            self._passes = 0
+            events = self._poll(0.0)
+            if events:
+                return events  # handled first; the loop comes back here when idle again
+        if idle and waiter is not None:
+            assert self._clock is not None
+            if not self._clock.wake_next(self._target):
+                self._waiter = None
+                waiter.set_result(None)
+        return []
+
+    def _poll(self, timeout: float | None) -> list[tuple[selectors.SelectorKey, int]]:
+        self.polls += 1
+        return self._inner.select(timeout)
+
+    async def advance_to(self, clock: VirtualClock, target: float) -> None:
+        """Move ``clock`` to ``target`` as :meth:`VirtualClock.advance_to` does.
+
+        Only one advance may be pending at a time (the lockstep driver's).
+        """
+        if self._waiter is not None and not self._waiter.done():
+            raise RuntimeError("another advance is already pending on this loop")
+        waiter: asyncio.Future[None] = asyncio.get_running_loop().create_future()
+        self._clock, self._target, self._waiter = clock, target, waiter
+        await waiter
+
+
+_SELECTORS: weakref.WeakKeyDictionary[asyncio.AbstractEventLoop, LockstepSelector] = (
+    weakref.WeakKeyDictionary()
+)
+
+
+def new_lockstep_loop() -> asyncio.AbstractEventLoop:
+    """A new event loop on a :class:`LockstepSelector`; :func:`run_lockstep` uses it when run on it.
+
+    For lockstep runs only: ``rovapp run`` and ``rovapp sim`` stay on the standard loop.
+    """
+    selector = LockstepSelector()
+    loop = asyncio.SelectorEventLoop(selector)
+    _SELECTORS[loop] = selector
+    return loop
+
+
+def run_in_lockstep_loop(main: Coroutine[Any, Any, _T]) -> _T:
+    """:func:`asyncio.run` on a new lockstep loop (:func:`new_lockstep_loop`)."""
+    with asyncio.Runner(loop_factory=new_lockstep_loop) as runner:
+        return runner.run(main)
 
 
 @dataclass
@@ -114,6 +249,16 @@ async def run_lockstep(
         "vehicle.transport": runner.memory_link("mavlink"),
         LINK_OPENER_SERVICE: datagram_opener(ends),
     }
+    selector = _SELECTORS.get(asyncio.get_running_loop())
+    if selector is not None:
+        # the loop itself moves time when idle; the same instants, events and order
+        lockstep = selector
+
+        async def advance(delta: float) -> None:
+            await lockstep.advance_to(clock, clock.now() + delta)
+
+    else:
+        advance = clock.advance
     bus = Bus(clock)
     recorder = _recorder(loaded, bus, clock)  # before the parts: it records from the first message
     parts = build_parts(loaded, bus, clock, services)
@@ -144,7 +289,7 @@ async def run_lockstep(
         while not app_task.done():
             if clock.now() >= max_sim_s and not stop.is_set():
                 stop.set()
-            await clock.advance(step_s)
+            await advance(step_s)
             if on_step is not None:
                 on_step(clock.now(), runner, app)
         status = app_task.result()
@@ -152,7 +297,7 @@ async def run_lockstep(
         # neutral frames and the disarm (and its own failsafes act), observed by ``on_step``.
         tail_end = clock.now() + 1.0
         while clock.now() < tail_end:
-            await clock.advance(min(step_s, tail_end - clock.now()))
+            await advance(min(step_s, tail_end - clock.now()))
             if on_step is not None:
                 on_step(clock.now(), runner, app)
         if sampler_task is not None:
@@ -160,7 +305,7 @@ async def run_lockstep(
         if recorder_task is not None:
             recorder_task.cancel()  # finishes the segment on the way out (Recorder.run)
         runner.stop()
-        await clock.advance(runner.frame_dt)
+        await advance(runner.frame_dt)
         await sim_task
     wall_s = time.perf_counter() - wall0
     trace = sampler.trace if sampler is not None else Trace()

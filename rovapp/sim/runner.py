@@ -17,7 +17,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Final, Literal
 
-from rovapp.clock import Clock, VirtualClock
+from rovapp.clock import Clock, Timer, VirtualClock
 from rovapp.safety.signing import load_signing_key, signing_timestamp
 from rovapp.sim.autopilot import ArduSubEmulator
 from rovapp.sim.autopilot.signing import AutopilotSigning
@@ -227,6 +227,9 @@ class SimRunner:
         self._frame(t0, t0)
         if ready is not None:
             ready.set()
+        if isinstance(clock, VirtualClock):
+            await self._virtual_loop(clock, t0)
+            return
         frame = 0
         # epoll rounds timeouts up to whole milliseconds, so wall-clock sleeps wake ~1 ms late;
         # asking ~1 ms early centres the wake-ups on the schedule (virtual time is exact)
@@ -240,6 +243,42 @@ class SimRunner:
             began = time.perf_counter()
             self._frame(max(now, deadline), t0)
             self._busy.append(time.perf_counter() - began)
+
+    async def _virtual_loop(self, clock: VirtualClock, t0: float) -> None:
+        """The frames of :meth:`_loop` on a virtual clock, as a chain of clock callbacks.
+
+        The same frames at the same instants and in the same place among the loop's callbacks
+        (a timer fires where the sleeping task's wake-up would run; the next one is armed where
+        the task would go back to sleep), without a task wake-up per frame: in lockstep this
+        runs 100 times a simulated second. Returns only by cancellation; a frame's exception
+        is raised here, as the task would raise it.
+        """
+        failed: asyncio.Future[None] = asyncio.get_running_loop().create_future()
+        frame_dt = self.frame_dt
+        lateness, busy = self._lateness, self._busy
+        frame = 1
+        timer: Timer | None = None
+
+        def on_frame() -> None:
+            nonlocal frame, timer
+            try:
+                deadline = t0 + frame * frame_dt
+                now = clock.now()
+                lateness.append(now - deadline)
+                began = time.perf_counter()
+                self._frame(max(now, deadline), t0)
+                busy.append(time.perf_counter() - began)
+                frame += 1
+                timer = clock.call_at(t0 + frame * frame_dt, on_frame)
+            except Exception as exc:  # handed to the awaiting task below
+                if not failed.done():
+                    failed.set_exception(exc)
+
+        timer = clock.call_at(t0 + frame * frame_dt, on_frame)
+        try:
+            await failed
+        finally:
+            timer.cancel()  # the pending frame: nothing runs after the loop ends
 
     async def _wait_stop(self) -> None:
         await self._stop.wait()

@@ -1,6 +1,7 @@
 from __future__ import annotations
 
 import asyncio
+import contextvars
 
 import pytest
 
@@ -98,3 +99,43 @@ async def test_sleep_in_the_past_returns_at_once() -> None:
     await clock.sleep_until(1.0)
     await clock.sleep(-2.0)
     assert clock.now() == 3.0
+
+
+async def test_wake_next_steps_one_instant_at_a_time() -> None:
+    clock = VirtualClock()
+    woke: list[tuple[str, float]] = []
+
+    async def sleeper(name: str, deadline: float) -> None:
+        await clock.sleep_until(deadline)
+        woke.append((name, clock.now()))
+
+    async with asyncio.TaskGroup() as tg:
+        for name, deadline in (("b", 0.5), ("a", 0.5), ("c", 2.0)):
+            tg.create_task(sleeper(name, deadline))
+        await clock.settle()
+        assert clock.wake_next(1.0) is True  # both sleepers of t = 0.5, none later
+        assert clock.now() == 0.5
+        await clock.settle()
+        assert woke == [("b", 0.5), ("a", 0.5)]  # ties in call order
+        assert clock.wake_next(1.0) is False  # nothing more by 1.0: time moves to the target
+        assert clock.now() == 1.0
+        assert clock.wake_next(5.0) is True
+        await clock.settle()
+    assert woke[-1] == ("c", 2.0)
+
+
+async def test_call_at_runs_once_in_its_context_and_not_after_cancel() -> None:
+    var: contextvars.ContextVar[str] = contextvars.ContextVar("var", default="unset")
+    clock = VirtualClock()
+    ran: list[tuple[str, float, str]] = []
+    var.set("armed")
+    keep = clock.call_at(1.0, lambda: ran.append(("keep", clock.now(), var.get())))
+    drop = clock.call_at(1.0, lambda: ran.append(("drop", clock.now(), var.get())))
+    clock.call_at(0.0, lambda: ran.append(("now", clock.now(), var.get())))
+    var.set("changed")
+    assert drop.cancel() is True
+    assert drop.cancel() is False  # already cancelled
+    assert clock.pending == 1
+    await clock.advance(2.0)
+    assert ran == [("now", 0.0, "armed"), ("keep", 1.0, "armed")]
+    assert keep.cancel() is False  # it ran
