@@ -162,7 +162,8 @@ class ThrusterBank:
         """Command the six ESCs (µs, motor order 1..6); values are clamped to the limits."""
         lo, hi = self.pwm_limits_us
         cur, target, reverse = self._pwm, self._target, self._reversed
-        thrust = self._curve.thrust_n
+        curve = self._curve
+        table, last = curve._table, curve._last
         for i in range(6):
             p = min(max(float(pwm[i]), lo), hi)
             # The target is a function of the PWM and the curve (_retarget keeps it so when the
@@ -171,7 +172,17 @@ class ThrusterBank:
             if p != cur[i]:
                 cur[i] = p
                 # A reversed propeller gives the chart's reverse thrust for a forward command.
-                target[i] = -thrust(3000.0 - p) if reverse[i] else thrust(p)
+                # T200Curve.thrust_n written out (a call per moved motor at 100 Hz): the same
+                # operations, so the same thrust.
+                pos = ((3000.0 - p if reverse[i] else p) - PWM_START_US) / PWM_STEP_US
+                if pos <= 0.0:
+                    t = table[0]
+                elif pos >= last:
+                    t = table[last]
+                else:
+                    k = int(pos)
+                    t = table[k] + (pos - k) * (table[k + 1] - table[k])
+                target[i] = -t if reverse[i] else t
 
     def _retarget(self) -> None:
         thrust = self._curve.thrust_n

@@ -121,32 +121,34 @@ class ModeController:
         """Return motor demands for ``mode`` given the pilot's ``sticks``."""
         if mode in (Mode.MANUAL, Mode.ACRO):
             return sticks
-        roll = self._roll(sticks.roll, est)
-        yaw = self._yaw(sticks.yaw, est)
-        if mode == Mode.STABILIZE:
-            throttle = sticks.throttle
-        else:
-            throttle = self._depth(mode, sticks.throttle, est, dt)
-        return Axes(roll, 0.0, yaw, throttle, sticks.forward, sticks.lateral)
-
-    def _roll(self, stick: float, est: Estimate) -> float:
-        target = _dz(stick) * MAX_ANGLE
-        return _clip(self._kp_roll * (target - est.roll) - self._kd_roll * est.p, 0.5)
-
-    def _yaw(self, stick: float, est: Estimate) -> float:
-        demand = _dz(stick)
+        # The roll and yaw loops written out (with _dz and _clip): nine calls fewer on every
+        # 100 Hz tick, the same operations in the same order; tests/sim/test_device_fast_paths.py
+        # keeps the plain form and compares.
+        dz = DEAD_ZONE
+        # roll: _clip(kp (target - roll) - kd p, 0.5), target = _dz(stick) * MAX_ANGLE
+        v = sticks.roll
+        a = abs(v)
+        target = 0.0 if a <= dz else math.copysign((a - dz) / (1 - dz), v)
+        target *= MAX_ANGLE
+        roll = max(-0.5, min(0.5, self._kp_roll * (target - est.roll) - self._kd_roll * est.p))
+        # yaw
+        v = sticks.yaw
+        a = abs(v)
+        demand = 0.0 if a <= dz else math.copysign((a - dz) / (1 - dz), v)
         if demand != 0.0:
             self._heading_target = None
             rate_target = demand * MAX_YAW_RATE
         else:
             if self._heading_target is None and abs(est.r) < _CAPTURE_RATE:
-                self._heading_target = est.yaw  # capture once the turn has died down
-            rate_target = (
-                self._kp_heading * _wrap(self._heading_target - est.yaw)
-                if self._heading_target is not None
-                else 0.0
-            )
-        return _clip(YAW_FF * rate_target + self._kp_yaw_rate * (rate_target - est.r))
+                self._heading_target = est.yaw
+            held = self._heading_target
+            rate_target = self._kp_heading * _wrap(held - est.yaw) if held is not None else 0.0
+        yaw = max(-1.0, min(1.0, YAW_FF * rate_target + self._kp_yaw_rate * (rate_target - est.r)))
+        if mode == Mode.STABILIZE:
+            throttle = sticks.throttle
+        else:
+            throttle = self._depth(mode, sticks.throttle, est, dt)
+        return Axes(roll, 0.0, yaw, throttle, sticks.forward, sticks.lateral)
 
     def _depth(self, mode: int, stick: float, est: Estimate, dt: float) -> float:
         demand = _dz(stick)

@@ -149,17 +149,17 @@ class ArduSubEmulator:
     @property
     def gcs_sysid(self) -> int:
         """System id allowed to drive (``MAV_GCS_SYSID``)."""
-        return int(self.params["MAV_GCS_SYSID"])
+        return int(self.params.values["MAV_GCS_SYSID"])
 
     def channels(self, now: float) -> list[int]:
         """RC input channels 1..8 as ArduSub sees them now."""
-        self.rc.override_time = self.params["RC_OVERRIDE_TIME"]
+        self.rc.override_time = self.params.values["RC_OVERRIDE_TIME"]
         return self.rc.channels(now)
 
     @property
     def alt(self) -> float:
         """Altitude in m from the Bar30 (negative below the surface), ArduSub's formula."""
-        per_m = 1000.0 * _GRAVITY * self.params["BARO_SPEC_GRAV"]
+        per_m = 1000.0 * _GRAVITY * self.params.values["BARO_SPEC_GRAV"]
         return -(self._pressure_pa - self._ground_pa) / per_m
 
     def base_mode(self) -> int:
@@ -314,7 +314,7 @@ class ArduSubEmulator:
             self._next_compass = now + _COMPASS_PERIOD
 
     def _failsafes(self, now: float) -> None:
-        p = self.params
+        p = self.params.values
         if not p["SIM_RC_FAIL"]:
             self._last_pilot = now  # a receiver's frames count as pilot input, neutral or not
         pilot_timed_out = now - self._last_pilot > p["FS_PILOT_TIMEOUT"]

@@ -43,6 +43,9 @@ class ParamTable:
             "MOT_PWM_MIN": (1100, _INT16),
             "MOT_PWM_MAX": (1900, _INT16),
         }
+        #: Name → value, kept in step with :meth:`set`: a plain dict read for the autopilot's
+        #: 100 Hz loop (a dozen lookups a tick through ``__getitem__`` add up).
+        self.values: dict[str, float] = {name: v for name, (v, _) in self._values.items()}
 
     def __getitem__(self, name: str) -> float:
         return self._values[name][0]
@@ -67,4 +70,5 @@ class ParamTable:
             return False
         ptype = self._values[name][1]
         self._values[name] = (float(value) if ptype == _REAL32 else round(value), ptype)
+        self.values[name] = self._values[name][0]
         return True

@@ -95,17 +95,15 @@ class RcInput:
 
     def channels(self, now: float) -> list[int]:
         """Channel values 1..8 at ``now`` after expiring stale overrides."""
-        out: list[int] = []
-        for i in range(CHANNELS):
-            v = self._value[i]
-            if (
-                v is not None
-                and self.override_time > 0
-                and now - self._stamp[i] > self.override_time
-            ):
-                self._value[i] = v = None
-            out.append(NEUTRAL if v is None else v)
-        return out
+        values = self._value
+        timeout = self.override_time
+        if timeout > 0:
+            # expire first, then read: the same values as checking channel by channel
+            stamps = self._stamp
+            for i in range(CHANNELS):
+                if values[i] is not None and now - stamps[i] > timeout:
+                    values[i] = None
+        return [NEUTRAL if v is None else v for v in values]
 
     @staticmethod
     def release_value(index: int) -> int:

@@ -119,47 +119,66 @@ class Ping1DDevice(PingDeviceCore):
             "gain_setting": self.gain_setting,
         }
 
-    def _reply(self, requested_id: int, now: float) -> bool:
-        if requested_id in (d.PING1D_DISTANCE_SIMPLE, d.PING1D_DISTANCE, d.PING1D_PROFILE):
-            self._measure(now)
-        values: dict[int, dict[str, Any]] = {
-            d.PING1D_FIRMWARE_VERSION: {
+    def _values(self, requested_id: int) -> dict[str, Any] | None:
+        """The fields of a "get" message, or None for one this device does not send.
+
+        Only the requested message is built: the app asks for a distance ten times a simulated
+        second, and building all sixteen answers for each request was a fifth of its cost.
+        """
+        if requested_id == d.PING1D_DISTANCE_SIMPLE:
+            return {"distance": self._distance_mm, "confidence": self._confidence}
+        if requested_id == d.PING1D_DISTANCE:
+            return self._fields()
+        if requested_id == d.PING1D_FIRMWARE_VERSION:
+            return {
                 "device_type": 1,
                 "device_model": 1,
                 "firmware_version_major": 3,
                 "firmware_version_minor": 29,
-            },
-            d.PING1D_DEVICE_ID: {"device_id": self.device_id},
-            d.PING1D_VOLTAGE_5: {"voltage_5": 5000},
-            d.PING1D_SPEED_OF_SOUND: {"speed_of_sound": self.speed_of_sound},
-            d.PING1D_RANGE: {"scan_start": self.scan_start, "scan_length": self.scan_length},
-            d.PING1D_MODE_AUTO: {"mode_auto": self.mode_auto},
-            d.PING1D_PING_INTERVAL: {"ping_interval": self.ping_interval},
-            d.PING1D_GAIN_SETTING: {"gain_setting": self.gain_setting},
-            d.PING1D_TRANSMIT_DURATION: {"transmit_duration": self.transmit_duration},
-            d.PING1D_GENERAL_INFO: {
+            }
+        if requested_id == d.PING1D_DEVICE_ID:
+            return {"device_id": self.device_id}
+        if requested_id == d.PING1D_VOLTAGE_5:
+            return {"voltage_5": 5000}
+        if requested_id == d.PING1D_SPEED_OF_SOUND:
+            return {"speed_of_sound": self.speed_of_sound}
+        if requested_id == d.PING1D_RANGE:
+            return {"scan_start": self.scan_start, "scan_length": self.scan_length}
+        if requested_id == d.PING1D_MODE_AUTO:
+            return {"mode_auto": self.mode_auto}
+        if requested_id == d.PING1D_PING_INTERVAL:
+            return {"ping_interval": self.ping_interval}
+        if requested_id == d.PING1D_GAIN_SETTING:
+            return {"gain_setting": self.gain_setting}
+        if requested_id == d.PING1D_TRANSMIT_DURATION:
+            return {"transmit_duration": self.transmit_duration}
+        if requested_id == d.PING1D_GENERAL_INFO:
+            return {
                 "firmware_version_major": 3,
                 "firmware_version_minor": 29,
                 "voltage_5": 5000,
                 "ping_interval": self.ping_interval,
                 "gain_setting": self.gain_setting,
                 "mode_auto": self.mode_auto,
-            },
-            d.PING1D_DISTANCE_SIMPLE: {
-                "distance": self._distance_mm,
-                "confidence": self._confidence,
-            },
-            d.PING1D_DISTANCE: self._fields(),
-            d.PING1D_PROCESSOR_TEMPERATURE: {"processor_temperature": 3650},
-            d.PING1D_PCB_TEMPERATURE: {"pcb_temperature": 2810},
-            d.PING1D_PING_ENABLE: {"ping_enabled": self.ping_enabled},
-        }
+            }
+        if requested_id == d.PING1D_PROCESSOR_TEMPERATURE:
+            return {"processor_temperature": 3650}
+        if requested_id == d.PING1D_PCB_TEMPERATURE:
+            return {"pcb_temperature": 2810}
+        if requested_id == d.PING1D_PING_ENABLE:
+            return {"ping_enabled": self.ping_enabled}
+        return None
+
+    def _reply(self, requested_id: int, now: float) -> bool:
+        if requested_id in (d.PING1D_DISTANCE_SIMPLE, d.PING1D_DISTANCE, d.PING1D_PROFILE):
+            self._measure(now)
         if requested_id == d.PING1D_PROFILE:
             self._send(requested_id, {**self._fields(), "profile_data": self._profile()}, now)
             return True
-        if requested_id not in values:
+        values = self._values(requested_id)
+        if values is None:
             return False
-        self._send(requested_id, values[requested_id], now)
+        self._send(requested_id, values, now)
         return True
 
     def _command(self, msg_id: int, fields: Mapping[str, Any], now: float) -> None:

@@ -2,15 +2,17 @@
 
 from __future__ import annotations
 
+import heapq
+import struct
 from collections.abc import Mapping
-from typing import Any, Protocol
+from typing import Any, Final, Protocol
 
 import numpy as np
 import numpy.typing as npt
 from brping import definitions as d
 
 from rovapp.ping_protocol import PING360_DEFINITIONS
-from rovapp.sim.ping_devices.base import PingDeviceCore
+from rovapp.sim.ping_devices.base import HOST_ID, PingDeviceCore
 
 __all__ = ["Ping360Device", "Ping360Source"]
 
@@ -20,6 +22,10 @@ GRADIANS = 400
 MOTOR_S_PER_GRAD = 0.0008
 #: Fixed processing and serial time per ping.
 PING_OVERHEAD_S = 0.004
+#: Frame header and the fixed part of ``device_data`` (ping-protocol: BBHHHHHH, then the data).
+_DEVICE_DATA_HEAD: Final = struct.Struct("<2sHHBBBBHHHHHH")
+_DEVICE_DATA_FIXED: Final = struct.calcsize("<BBHHHHHH")
+_CHECKSUM: Final = struct.Struct("<H")
 
 
 class Ping360Source(Protocol):
@@ -124,6 +130,11 @@ class Ping360Device(PingDeviceCore):
 
     def _ping(self, angle: int, now: float) -> tuple[bytes, float]:
         """Move to ``angle``, ping; return the profile and the time the reply is ready."""
+        profile, done = self._ping_array(angle, now)
+        return profile.tobytes(), done
+
+    def _ping_array(self, angle: int, now: float) -> tuple[npt.NDArray[np.uint8], float]:
+        """:meth:`_ping` with the profile as the uint8 array it is sent from."""
         travel = abs(angle - self.angle)
         travel = min(travel, GRADIANS - travel)
         self.angle = angle
@@ -140,7 +151,7 @@ class Ping360Device(PingDeviceCore):
             speed_of_sound=self._speed_of_sound,
         )
         self.pings += 1
-        return np.asarray(profile, dtype=np.uint8).tobytes(), done
+        return np.asarray(profile, dtype=np.uint8), done
 
     def _auto_transmit(self, fields: Mapping[str, Any], now: float) -> None:
         self._settings(fields)
@@ -180,8 +191,36 @@ class Ping360Device(PingDeviceCore):
             self.angle = new_angle
             self._send(d.PING360_DEVICE_DATA, {**self._state(), "data": b""}, now)
             return
-        data, done = self._ping(new_angle, now)
-        self._send(d.PING360_DEVICE_DATA, {**self._state(), "data": data}, done)
+        profile, done = self._ping_array(new_angle, now)
+        self._send_device_data(profile, done)
+
+    def _send_device_data(self, profile: npt.NDArray[np.uint8], at: float) -> None:
+        """Queue ``device_data`` with ``profile``: the frame ``_send`` would encode, made directly.
+
+        One struct for the header and the fixed fields, the checksum as the header's byte sum
+        plus the profile's (summed by numpy on the array, ~1 µs, where ``sum`` over 1200 bytes
+        takes ~5 µs), and no field dictionaries: 25 of these a simulated second in the demo.
+        tests/sim/test_fast_paths.py compares the bytes with ``encode_message``'s.
+        """
+        data = profile.tobytes()
+        head = _DEVICE_DATA_HEAD.pack(
+            b"BR",
+            _DEVICE_DATA_FIXED + len(data),
+            d.PING360_DEVICE_DATA,
+            self.device_id,
+            HOST_ID,
+            self.mode,
+            self.gain_setting,
+            self.angle,
+            self.transmit_duration,
+            self.sample_period,
+            self.transmit_frequency,
+            self.number_of_samples,
+            len(data),
+        )
+        checksum = (sum(head) + int(profile.sum())) & 0xFFFF
+        frame = b"".join((head, data, _CHECKSUM.pack(checksum)))
+        heapq.heappush(self._queue, (at, next(self._order), frame))
 
 
 def _clamp(value: Any, lo: int, hi: int) -> int:

@@ -60,14 +60,25 @@ class Ping1DModel:
         origin = sensor_origin(position, rot, cfg.position_m)
         hits = world.cast(origin, self._fan @ np.asarray(rot).reshape(3, 3).T)
         r = hits.distance
-        finite = np.isfinite(r)
-        drop = self.rng.random() < cfg.dropout_probability
-        if not finite.any() or drop:
-            return Ping1DReading(0.0, 0, False)
-        rr = np.where(finite, np.maximum(r, 0.05), np.inf)
-        level_db = 10.0 * np.log10(
-            self._w * np.maximum(hits.cos_incidence, 1e-6) / (rr * rr) + 1e-30
-        ) - _ABSORPTION_DB_PER_M * np.where(finite, rr, 0.0)
+        if hits.all_finite:
+            # Every ray hit (always, from inside the tank): the masks below would select every
+            # element, so they are skipped; the same values, four numpy calls fewer at 10 Hz.
+            drop = self.rng.random() < cfg.dropout_probability
+            if drop:
+                return Ping1DReading(0.0, 0, False)
+            rr = np.maximum(r, 0.05)
+            absorbed = rr
+        else:
+            finite = np.isfinite(r)
+            drop = self.rng.random() < cfg.dropout_probability
+            if not finite.any() or drop:
+                return Ping1DReading(0.0, 0, False)
+            rr = np.where(finite, np.maximum(r, 0.05), np.inf)
+            absorbed = np.where(finite, rr, 0.0)
+        level_db = (
+            10.0 * np.log10(self._w * np.maximum(hits.cos_incidence, 1e-6) / (rr * rr) + 1e-30)
+            - _ABSORPTION_DB_PER_M * absorbed
+        )
         best = float(level_db.max())
         strong = level_db >= best - 6.0
         true_r = float(rr[strong].min())
