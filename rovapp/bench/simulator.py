@@ -109,14 +109,15 @@ def with_app_rtf(config: Path, seconds: float, seed: int = 1) -> tuple[float, fl
     """(wall, CPU, simulated seconds) of ``rovapp demo --seed`` for at most ``seconds``."""
     from rovapp.config import parse_config  # noqa: PLC0415
     from rovapp.demo import variants  # noqa: PLC0415
-    from rovapp.demo.lockstep import run_lockstep  # noqa: PLC0415
+    from rovapp.demo.lockstep import run_in_lockstep_loop, run_lockstep  # noqa: PLC0415
 
     data = tomllib.loads(config.read_text(encoding="utf-8"))
     merged = variants.apply(data, dict(variants.start_overrides(seed, data)))
     merged.setdefault("app", {})["log_level"] = "warning"
     loaded = parse_config(merged, str(config))
     t0, c0 = time.perf_counter(), time.process_time()
-    result = asyncio.run(run_lockstep(loaded, max_sim_s=seconds))
+    # On the event loop `rovapp demo` runs on (set-up, model loading and the run itself).
+    result = run_in_lockstep_loop(run_lockstep(loaded, max_sim_s=seconds))
     wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     sim_s = float(result.summary.get("sim_time_s") or seconds)
     return sim_s / wall, sim_s / cpu, sim_s
