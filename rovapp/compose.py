@@ -24,9 +24,11 @@ from rovapp.control import ControlLoop, NavigationConfig
 from rovapp.logs import get_logger
 from rovapp.ops.watchdog import NULL_HEARTBEAT, Heartbeat
 from rovapp.safety.gate import SafetyGate
-from rovapp.safety.supervisor import SafetySupervisor
+from rovapp.safety.supervisor import SUPERVISOR_TELEMETRY, SafetySupervisor
+from rovapp.sensors.telemetry_driver import TelemetryDriver
+from rovapp.vehicle.config import VehicleConfig
 
-__all__ = ["AutopilotSetup", "build_parts"]
+__all__ = ["AutopilotSetup", "build_parts", "with_telemetry_read"]
 
 
 class AutopilotSetup:
@@ -85,6 +87,25 @@ class AutopilotSetup:
         await asyncio.Event().wait()  # idle until the app cancels the vehicle stage
 
 
+def with_telemetry_read(
+    vehicle: VehicleConfig, sensors: list[Any], *, supervised: bool
+) -> VehicleConfig:
+    """``vehicle`` with every telemetry name the app itself reads added to ``telemetry``.
+
+    The link decodes only the names listed (and its own); a MAVLink-fed driver's message
+    (``[sensors.*] message``) and the supervisor's (SYS_STATUS for the leak check,
+    SERVO_OUTPUT_RAW and ATTITUDE for the dead-thruster detector) must never be left out by a
+    trimmed list, so they are appended to the user's, in that order.
+    """
+    read = [n for s in sensors if isinstance(s, TelemetryDriver) for n in sorted(s.names)]
+    if supervised:
+        read += sorted(SUPERVISOR_TELEMETRY)
+    missing = [n for n in dict.fromkeys(read) if n not in vehicle.telemetry]
+    if not missing:
+        return vehicle
+    return vehicle.model_copy(update={"telemetry": (*vehicle.telemetry, *missing)})
+
+
 def build_parts(
     config: LoadedConfig,
     bus: Bus,
@@ -108,7 +129,7 @@ def build_parts(
     root = config.root
     sensors = build_plugins(config.sensors, bus, clock, shared, "sensor")
     link = open_link(
-        root.vehicle,
+        with_telemetry_read(root.vehicle, sensors, supervised=root.safety.enabled),
         bus,
         clock,
         transport=shared.get("vehicle.transport"),  # type: ignore[arg-type]

@@ -36,6 +36,7 @@ from rovapp.safety.watch import SensorWatch, leak_reported
 from rovapp.vehicle.session import AutopilotState
 
 __all__ = [
+    "SUPERVISOR_TELEMETRY",
     "ActiveFault",
     "MissionControl",
     "SafetySupervisor",
@@ -57,8 +58,8 @@ _STATUS_PERIOD_S = 1.0
 _EVENTS_KEPT = 1000
 #: Health records name drivers by their config table; the watches by what they measure.
 #: Telemetry the supervisor reads: the leak flag, and the dead-thruster detector's effort and
-#: response.
-_TELEMETRY_READ = frozenset({"SYS_STATUS", "ATTITUDE", "SERVO_OUTPUT_RAW"})
+#: response (the app decodes these whatever ``[vehicle] telemetry`` lists).
+SUPERVISOR_TELEMETRY = frozenset({"SYS_STATUS", "ATTITUDE", "SERVO_OUTPUT_RAW"})
 _HEALTH_NAMES = {"compass": "heading"}
 _HEADINGS_KEPT = 4096
 #: The Ping1D's wall-check hysteresis: no phantom to ride through (it reports nothing inside
@@ -219,7 +220,10 @@ class SafetySupervisor:
             (
                 "telemetry",
                 self.bus.queue(
-                    Topics.TELEMETRY, "safety", 1024, accept=lambda m: m.name in _TELEMETRY_READ
+                    Topics.TELEMETRY,
+                    "safety",
+                    1024,
+                    accept=lambda m: m.name in SUPERVISOR_TELEMETRY,
                 ),
             ),
             ("health", self.bus.queue(Topics.HEALTH, "safety", 256)),

@@ -179,3 +179,21 @@ def test_decode_filter_survives_enabling_signing() -> None:
     # An unsigned ATTITUDE is still refused: the filter does not open a way around the check.
     attitude, _, _ = _autopilot_frames()
     assert ours.receive(attitude, 1.1) == [] and ours.bad_frames == 1
+
+
+def test_what_the_app_reads_is_decoded_even_when_telemetry_is_trimmed() -> None:
+    from rovapp.compose import with_telemetry_read
+    from rovapp.sensors.compass_mavlink import MavlinkCompass, MavlinkCompassConfig
+    from rovapp.sensors.depth_mavlink import MavlinkDepth, MavlinkDepthConfig
+    from rovapp.vehicle.config import VehicleConfig
+    from tests.sensors.helpers import context
+
+    trimmed = VehicleConfig(telemetry=("VFR_HUD",))
+    sensors = [
+        MavlinkCompass(MavlinkCompassConfig(), context("compass")),
+        MavlinkDepth(MavlinkDepthConfig(message="SCALED_PRESSURE2"), context("depth")),
+    ]
+    got = with_telemetry_read(trimmed, sensors, supervised=True).telemetry
+    # The user's names first, then the drivers' and the supervisor's, each once.
+    assert got == ("VFR_HUD", "ATTITUDE", "SCALED_PRESSURE2", "SERVO_OUTPUT_RAW", "SYS_STATUS")
+    assert with_telemetry_read(trimmed, [], supervised=False) is trimmed
