@@ -293,7 +293,7 @@ async def _processes(base: Path, seconds: float) -> dict[str, Any]:
     return {
         "startup_to_ready_s": startup,
         # An otherwise idle machine: every wake-up also pays for the core leaving its idle
-        # state (on the reference VM 1.07-1.45x the busy figure; bench/asyncio_floor.py).
+        # state (on the reference VM 1.07-1.53x the busy figure; bench/asyncio_floor.py).
         "run_cpu_share_of_one_core": share,
         # The same app with every core kept busy by a nice-19 load, as on a vehicle that
         # streams video: the app's own cost without the idle-exit penalty.
