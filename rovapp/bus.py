@@ -13,8 +13,10 @@ Two subscription kinds:
   recording): a FIFO of ``maxsize`` messages; on overflow the *oldest* is dropped and counted.
 
 Either kind can take an ``accept`` predicate: a message it rejects is never stored and never wakes
-the reader (nor counts as delivered or dropped). A topic that carries several kinds of record
-(``vehicle.telemetry``: every MAVLink message name) then wakes each reader only for its own.
+the reader (nor counts as delivered or dropped). It runs inside :meth:`Bus.publish`, in the
+publisher's call, so it must be cheap and must not raise (a field test on the message). A topic
+that carries several kinds of record (``vehicle.telemetry``: every MAVLink message name) then
+wakes each reader only for its own.
 
 Per-topic statistics (:class:`TopicStats`) keep the message count, a smoothed rate, the time of the
 latest message and drops per subscriber, so "is this stale?" is one call: :meth:`Bus.age`.

@@ -204,7 +204,18 @@ class Mission:
     def __init__(self, config: MissionConfig, bus: Bus) -> None:
         self.config = config
         self._bus = bus
-        self._timeouts: dict[Phase, float] | None = None  # see _timeout_for
+        t = config.timeouts
+        # Looked up every control cycle (_timeout_for).
+        self._timeouts: dict[Phase, float] = {
+            Phase.SCAN: t.scan_s,
+            Phase.ALIGN: t.align_s,
+            Phase.APPROACH: t.approach_s,
+            Phase.FOLLOW: t.wall_s,
+            Phase.TURN: t.turn_s,
+            Phase.REACQUIRE: t.reacquire_s,
+            Phase.DEPTH_CHANGE: t.depth_change_s,
+            Phase.SURFACE: t.surface_s,
+        }
         self._side = config.wall_side
         # Turning towards the open side: clockwise (+) when the wall is on port.
         self._turn_sign = 1.0 if self._side is WallSide.PORT else -1.0
@@ -473,20 +484,7 @@ class Mission:
         self._enter(Phase.SURFACE, now)
 
     def _timeout_for(self, phase: Phase) -> float:
-        table = self._timeouts
-        if table is None:  # built once: every control cycle asks
-            t = self.config.timeouts
-            table = self._timeouts = {
-                Phase.SCAN: t.scan_s,
-                Phase.ALIGN: t.align_s,
-                Phase.APPROACH: t.approach_s,
-                Phase.FOLLOW: t.wall_s,
-                Phase.TURN: t.turn_s,
-                Phase.REACQUIRE: t.reacquire_s,
-                Phase.DEPTH_CHANGE: t.depth_change_s,
-                Phase.SURFACE: t.surface_s,
-            }
-        return table.get(phase, math.inf)
+        return self._timeouts.get(phase, math.inf)
 
     def step(self, now: float) -> MissionStatus:
         """Advance the state machine one control cycle and publish the status."""

@@ -17,6 +17,7 @@ from typing import Any
 
 __all__ = [
     "bench_config",
+    "free_port",
     "peak_rss_mb",
     "process_cpu_s",
     "rovapp_argv",
@@ -25,7 +26,8 @@ __all__ = [
 ]
 
 
-def _free_port(kind: int) -> int:
+def free_port(kind: int) -> int:
+    """A loopback port of socket type ``kind`` (SOCK_DGRAM / SOCK_STREAM) free just now."""
     with socket.socket(socket.AF_INET, kind) as s:
         s.bind(("127.0.0.1", 0))
         return int(s.getsockname()[1])
@@ -43,11 +45,11 @@ def bench_config(base: Path, directory: Path, extra: dict[str, Any] | None = Non
     from rovapp.demo.variants import apply  # noqa: PLC0415
 
     data = tomllib.loads(base.read_text(encoding="utf-8"))
-    udp = [_free_port(socket.SOCK_DGRAM) for _ in range(4)]
+    udp = [free_port(socket.SOCK_DGRAM) for _ in range(4)]
     overrides: dict[str, Any] = {
         "sim.endpoints.mavlink_udp_port": udp[0],
         "sim.endpoints.mavlink_udp_out": [f"127.0.0.1:{udp[1]}"],
-        "sim.endpoints.mavlink_tcp_port": _free_port(socket.SOCK_STREAM),
+        "sim.endpoints.mavlink_tcp_port": free_port(socket.SOCK_STREAM),
         "sim.endpoints.ping1d_port": udp[2],
         "sim.endpoints.ping360_port": udp[3],
         "vehicle.connection": f"udpin:127.0.0.1:{udp[1]}",
@@ -62,7 +64,7 @@ def bench_config(base: Path, directory: Path, extra: dict[str, Any] | None = Non
         **(extra or {}),
     }
     if "ping1d_forward_port" in data.get("sim", {}).get("endpoints", {}):
-        overrides["sim.endpoints.ping1d_forward_port"] = _free_port(socket.SOCK_DGRAM)
+        overrides["sim.endpoints.ping1d_forward_port"] = free_port(socket.SOCK_DGRAM)
     path = directory / "bench-config.toml"
     path.write_text(to_toml(apply(data, overrides)), encoding="utf-8")
     return path

@@ -27,6 +27,7 @@ import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from rovapp.app import App
+from rovapp.bench.stack import free_port
 from rovapp.bus import Bus
 from rovapp.classifier.dataset import ANGLES_DEG, load_sonar_csv, metadata_path
 from rovapp.classifier.evaluation import cross_validate_models, make_estimator
@@ -42,6 +43,7 @@ from rovapp.ops.from_recording import TruthLabels, extract_records, run_from_rec
 from rovapp.ops.replay import RecordedMessage, read_recording
 from rovapp.vehicle import VehicleConfig, VehicleLink
 from rovapp.vehicle.transports import memory_pair
+from tests.helpers import SIM_MAIN
 
 ROOT = Path(__file__).resolve().parents[2]
 SIM_S = 90.0  # the lockstep run: long enough for several corners from seed 1's start
@@ -240,25 +242,16 @@ def test_from_recording_with_ground_truth_to_a_model_that_beats_the_majority(
 
 # -- `rovapp run` against `rovapp sim` over UDP ---------------------------------------------------
 
-SIM = "import argparse, sys; from rovapp.commands.sim import run; sys.exit(run(argparse.Namespace(file=sys.argv[1])))"  # noqa: E501
-
-
-def _free_port(kind: int) -> int:
-    with socket.socket(socket.AF_INET, kind) as s:
-        s.bind(("127.0.0.1", 0))
-        port: int = s.getsockname()[1]
-        return port
-
 
 @pytest.mark.slow
 def test_run_against_sim_over_udp_records_the_truth(tmp_path: Path) -> None:
-    mav_out = _free_port(socket.SOCK_DGRAM)
-    ping1d, ping360 = _free_port(socket.SOCK_DGRAM), _free_port(socket.SOCK_DGRAM)
+    mav_out = free_port(socket.SOCK_DGRAM)
+    ping1d, ping360 = free_port(socket.SOCK_DGRAM), free_port(socket.SOCK_DGRAM)
     (tmp_path / "sim.toml").write_text(
         "[sim.endpoints]\n"
-        f"mavlink_udp_port = {_free_port(socket.SOCK_DGRAM)}\n"
+        f"mavlink_udp_port = {free_port(socket.SOCK_DGRAM)}\n"
         f'mavlink_udp_out = ["127.0.0.1:{mav_out}"]\n'
-        f"mavlink_tcp_port = {_free_port(socket.SOCK_STREAM)}\n"
+        f"mavlink_tcp_port = {free_port(socket.SOCK_STREAM)}\n"
         f"ping1d_port = {ping1d}\nping360_port = {ping360}\n"
     )
     (tmp_path / "run.toml").write_text(
@@ -274,7 +267,7 @@ def test_run_against_sim_over_udp_records_the_truth(tmp_path: Path) -> None:
     notify.settimeout(60)
     env = {**os.environ, "NOTIFY_SOCKET": str(tmp_path / "notify.sock")}
     sim = subprocess.Popen(
-        [sys.executable, "-c", SIM, str(tmp_path / "sim.toml")],
+        [sys.executable, "-c", SIM_MAIN, str(tmp_path / "sim.toml")],
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,
     )

@@ -16,19 +16,12 @@ from pathlib import Path
 
 import pytest
 
+from rovapp.bench.stack import free_port
 from rovapp.commands.status import query_status
 from rovapp.mission import Phase
+from tests.helpers import SIM_MAIN
 
 pytestmark = pytest.mark.slow
-
-SIM = "import argparse, sys; from rovapp.commands.sim import run; sys.exit(run(argparse.Namespace(file=sys.argv[1])))"  # noqa: E501
-
-
-def _free_port(kind: int) -> int:
-    with socket.socket(socket.AF_INET, kind) as s:
-        s.bind(("127.0.0.1", 0))
-        port: int = s.getsockname()[1]
-        return port
 
 
 def _receive_until(sock: socket.socket, key: str) -> list[dict[str, str]]:
@@ -51,14 +44,14 @@ def notify(tmp_path: Path) -> Iterator[socket.socket]:
 
 
 def test_run_against_sim_notifies_and_answers_status(tmp_path: Path, notify: socket.socket) -> None:
-    ping_port = _free_port(socket.SOCK_DGRAM)
+    ping_port = free_port(socket.SOCK_DGRAM)
     sim_cfg = tmp_path / "sim.toml"
     sim_cfg.write_text(
         "[sim.endpoints]\n"
-        f"mavlink_udp_port = {_free_port(socket.SOCK_DGRAM)}\n"
-        f"mavlink_tcp_port = {_free_port(socket.SOCK_STREAM)}\n"
+        f"mavlink_udp_port = {free_port(socket.SOCK_DGRAM)}\n"
+        f"mavlink_tcp_port = {free_port(socket.SOCK_STREAM)}\n"
         f"ping1d_port = {ping_port}\n"
-        f"ping360_port = {_free_port(socket.SOCK_DGRAM)}\n"
+        f"ping360_port = {free_port(socket.SOCK_DGRAM)}\n"
     )
     run_cfg = tmp_path / "run.toml"
     run_cfg.write_text(
@@ -72,7 +65,7 @@ def test_run_against_sim_notifies_and_answers_status(tmp_path: Path, notify: soc
         "RUNTIME_DIRECTORY": str(tmp_path / "run"),
     }
     sim = subprocess.Popen(
-        [sys.executable, "-c", SIM, str(sim_cfg)],
+        [sys.executable, "-c", SIM_MAIN, str(sim_cfg)],
         stdout=subprocess.DEVNULL,
         stderr=subprocess.PIPE,
     )
