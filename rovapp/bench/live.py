@@ -35,6 +35,7 @@ from rovapp.bench.stack import (
 )
 from rovapp.bus import Bus, Topic
 from rovapp.clock import Clock
+from rovapp.vehicle.session import frame_message_id
 
 __all__ = ["TapBus", "TimedTransport", "latency_figures", "process_figures"]
 
@@ -63,14 +64,6 @@ class TapBus(Bus):
         super().publish(topic, message)
 
 
-def _mavlink_id(data: bytes) -> int | None:
-    if len(data) >= 10 and data[0] == 0xFD:
-        return int.from_bytes(data[7:10], "little")
-    if len(data) >= 6 and data[0] == 0xFE:
-        return data[5]
-    return None
-
-
 class TimedTransport:
     """Wraps a vehicle-link transport; records when each RC override datagram has been sent.
 
@@ -85,7 +78,7 @@ class TimedTransport:
     async def send(self, data: bytes) -> None:
         """Send through the inner transport, then note the time of an override."""
         await self._inner.send(data)
-        if _mavlink_id(data) == _RC_OVERRIDE:
+        if frame_message_id(data) == _RC_OVERRIDE:
             self.sent.append(time.monotonic())
 
     async def recv(self) -> bytes:

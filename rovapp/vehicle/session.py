@@ -29,6 +29,7 @@ __all__ = [
     "AutopilotState",
     "MavlinkSession",
     "SkippedFrame",
+    "frame_message_id",
     "message_id",
     "mode_name",
     "mode_number",
@@ -96,6 +97,15 @@ def message_id(name: str) -> int:
     return int(cls.id)
 
 
+def frame_message_id(frame: bytes | bytearray) -> int | None:
+    """The message id in the header of a MAVLink 1 or 2 frame (``None``: too short or no magic)."""
+    if len(frame) >= 10 and frame[0] == 0xFD:
+        return frame[7] | frame[8] << 8 | frame[9] << 16
+    if len(frame) >= 6 and frame[0] == 0xFE:
+        return frame[5]
+    return None
+
+
 class SkippedFrame:
     """A well-framed message whose id the session was not asked to decode (see ``decode``)."""
 
@@ -120,10 +130,9 @@ def _decode_only(parser: Any, wanted: frozenset[int]) -> None:
     decode: Callable[[bytearray], Any] = parser.decode
 
     def filtered(frame: bytearray) -> Any:
-        # MAVLink 2: 24-bit id at bytes 7-9; MAVLink 1: 8-bit id at byte 5. pymavlink only
-        # hands over frames of at least header + CRC, so the id is always there.
-        msg_id = frame[7] | frame[8] << 8 | frame[9] << 16 if frame[0] == 0xFD else frame[5]
-        if msg_id in wanted:
+        # pymavlink only hands over whole frames (header + CRC at least): the id is there.
+        msg_id = frame_message_id(frame)
+        if msg_id is None or msg_id in wanted:
             return decode(frame)
         return SkippedFrame(msg_id)
 
