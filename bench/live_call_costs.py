@@ -8,13 +8,18 @@ same calls in a warm loop (``rovapp bench --only controllers``) to see the cold-
     python bench/live_call_costs.py [--seconds 20]
 
 Prints calls per second, µs per call and ms of CPU per second for each method, and the
-process's CPU share over the same window. The wrappers add about 1 µs a call.
+process's CPU share over the same window. The wrappers add about 1 µs a call. With
+``--by-task`` it times every event-loop callback instead, labelled by the task it steps: where
+the process's CPU goes live, task by task (what is left is the loop's own select and I/O).
+Either way the garbage collector's passes are timed too, by generation.
 """
 
 from __future__ import annotations
 
 import argparse
+import asyncio
 import collections
+import gc
 import os
 import signal
 import subprocess
@@ -69,6 +74,45 @@ def _instrument() -> None:
         _timed(owner, name, f"{owner.__name__}.{name}")
 
 
+def _label_of(callback: Any) -> str:
+    task = getattr(callback, "__self__", None)
+    if isinstance(task, asyncio.Task):
+        return f"task {task.get_name()}"
+    owner = getattr(callback, "__qualname__", None) or type(callback).__name__
+    return f"callback {owner}"
+
+
+def _instrument_tasks() -> None:
+    """Time every event-loop callback, labelled by the task it steps (or its own name)."""
+    run = asyncio.events.Handle._run
+
+    def timed_run(handle: asyncio.Handle) -> None:
+        t0 = time.perf_counter()
+        try:
+            run(handle)
+        finally:
+            entry = _TOTALS[_label_of(handle._callback)]  # type: ignore[attr-defined]
+            entry[0] += 1
+            entry[1] += time.perf_counter() - t0
+
+    asyncio.events.Handle._run = timed_run  # type: ignore[method-assign]
+
+
+def _instrument_gc() -> None:
+    """Time the garbage collector's passes, by generation."""
+    started: list[float] = []
+
+    def callback(phase: str, info: dict[str, int]) -> None:
+        if phase == "start":
+            started.append(time.perf_counter())
+        elif started:
+            entry = _TOTALS[f"gc generation {info['generation']}"]
+            entry[0] += 1
+            entry[1] += time.perf_counter() - started.pop()
+
+    gc.callbacks.append(callback)
+
+
 def _report(warmup_s: float, seconds: float) -> None:
     time.sleep(warmup_s)
     for entry in _TOTALS.values():
@@ -76,13 +120,16 @@ def _report(warmup_s: float, seconds: float) -> None:
     c0, t0 = time.process_time(), time.monotonic()
     time.sleep(seconds)
     c1, t1 = time.process_time(), time.monotonic()
+    totals = {label: tuple(entry) for label, entry in list(_TOTALS.items())}
     wall = t1 - t0
     lines = [f"CPU share of rovapp run: {(c1 - c0) / wall:.4f} of one core over {wall:.1f} s"]
-    for label, (n, total) in sorted(_TOTALS.items(), key=lambda kv: -kv[1][1]):
+    for label, (n, total) in sorted(totals.items(), key=lambda kv: -kv[1][1]):
         lines.append(
-            f"{label:32s} {n / wall:7.1f} /s {1e6 * total / max(n, 1):8.1f} us/call "
+            f"{label:40s} {n / wall:7.1f} /s {1e6 * total / max(n, 1):8.1f} us/call "
             f"{1e3 * total / wall:6.2f} ms/s"
         )
+    timed = sum(total for _, total in totals.values())
+    lines.append(f"{'sum of the above':40s} {'':20s} {1e3 * timed / wall:6.2f} ms/s")
     print("\n".join(lines), file=sys.stderr, flush=True)
     os.kill(os.getpid(), signal.SIGTERM)  # rovapp run stops as under systemd
 
@@ -93,6 +140,11 @@ def main() -> int:
     parser.add_argument("--seconds", type=float, default=20.0, help="measuring window")
     parser.add_argument("--warmup", type=float, default=8.0, help="start-up and arming first")
     parser.add_argument("--config", type=Path, default=Path("config.toml"))
+    parser.add_argument(
+        "--by-task",
+        action="store_true",
+        help="time every event-loop callback by task instead of the chosen methods",
+    )
     args = parser.parse_args()
     from rovapp.bench.stack import bench_config, rovapp_argv  # noqa: PLC0415
     from rovapp.cli import main as rovapp_main  # noqa: PLC0415
@@ -104,7 +156,8 @@ def main() -> int:
         )
         try:
             time.sleep(2.0)  # the simulator's ports are open
-            _instrument()
+            _instrument_tasks() if args.by_task else _instrument()
+            _instrument_gc()
             reporter = threading.Thread(
                 target=_report, args=(args.warmup, args.seconds), name="costs.report"
             )
