@@ -28,7 +28,7 @@ from rovapp.plugins import PluginContext
 from rovapp.sensors.base import DeviceLostError, SupervisedConfig, SupervisedDriver
 from rovapp.sensors.filters import LowPass, LowPassConfig
 from rovapp.sensors.links import ByteLink, LinkOpener, opener_from
-from rovapp.sensors.ping_client import PingClient, PingNackError
+from rovapp.sensors.ping_client import PingClient, PingNackError, PreparedCommand
 from rovapp.sensors.sonar_detector import (
     DetectorConfig,
     detect_wall,
@@ -162,9 +162,33 @@ class Ping360Driver(SupervisedDriver[ByteLink]):
             reader.cancel()
             await asyncio.gather(reader, return_exceptions=True)
 
+    def _transducer_fields(self, grad: int) -> dict[str, int]:
+        c = self.config
+        return {
+            "mode": 1,
+            "gain_setting": c.gain_setting,
+            "angle": grad,
+            "transmit_duration": self.transmit_duration,
+            "sample_period": self.sample_period,
+            "transmit_frequency": c.transmit_frequency_khz,
+            "number_of_samples": c.number_of_samples,
+            "transmit": 1,
+            "reserved": 0,
+        }
+
     async def _scan_loop(self, client: PingClient) -> None:
         clock = self._clock
         missed = 0
+        # The sector's transducer commands never change: each is framed once per session (25
+        # pings a second would otherwise re-pack and re-checksum the same bytes every time).
+        commands = {
+            grad: client.prepare(
+                d.PING360_TRANSDUCER,
+                self._transducer_fields(grad),
+                reply_id=d.PING360_DEVICE_DATA,
+            )
+            for grad in self.head_angles
+        }
         while True:
             start = clock.now()
             echoes = 0
@@ -172,7 +196,7 @@ class Ping360Driver(SupervisedDriver[ByteLink]):
             confidences: list[float] = []
             stamp = start
             for index, grad in enumerate(self.head_angles):
-                result = await self._ping(client, grad)
+                result = await self._ping(client, grad, commands[grad])
                 if result is None:
                     ranges.append(math.nan)
                     confidences.append(0.0)
@@ -204,24 +228,12 @@ class Ping360Driver(SupervisedDriver[ByteLink]):
             self._health.maybe_publish()
             await clock.sleep_until(start + self.config.cycle_period_s)
 
-    async def _ping(self, client: PingClient, grad: int) -> tuple[float, float, float] | None:
+    async def _ping(
+        self, client: PingClient, grad: int, command: PreparedCommand
+    ) -> tuple[float, float, float] | None:
         """One transmit at ``grad``: (stamp, range, confidence), or ``None`` without a profile."""
-        c = self.config
-        command = {
-            "mode": 1,
-            "gain_setting": c.gain_setting,
-            "angle": grad,
-            "transmit_duration": self.transmit_duration,
-            "sample_period": self.sample_period,
-            "transmit_frequency": c.transmit_frequency_khz,
-            "number_of_samples": c.number_of_samples,
-            "transmit": 1,
-            "reserved": 0,
-        }
         try:
-            reply = await client.command(
-                d.PING360_TRANSDUCER, command, c.reply_timeout_s, reply_id=d.PING360_DEVICE_DATA
-            )
+            reply = await client.send_prepared(command, self.config.reply_timeout_s)
         except TimeoutError:
             client.resync()
             self._health.timeout(f"no echo profile at {grad} grad")

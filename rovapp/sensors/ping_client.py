@@ -12,6 +12,7 @@ from __future__ import annotations
 import asyncio
 import struct
 from collections.abc import Mapping
+from dataclasses import dataclass
 from typing import Any
 
 from brping import definitions as d
@@ -27,7 +28,7 @@ from rovapp.sensors.health import HealthTracker
 from rovapp.sensors.links import ByteLink, LinkClosedError
 from rovapp.sensors.timing import wait_with_timeout
 
-__all__ = ["PingClient", "PingNackError"]
+__all__ = ["PingClient", "PingNackError", "PreparedCommand"]
 
 Fields = dict[str, Any]
 #: Pending replies are keyed (message id, acked id): data replies use acked id 0.
@@ -36,6 +37,19 @@ _Key = tuple[int, int]
 
 class PingNackError(Exception):
     """The device refused a message (``nack``)."""
+
+
+@dataclass(frozen=True, slots=True)
+class PreparedCommand:
+    """A command framed once and sent many times (:meth:`PingClient.prepare`).
+
+    Attributes:
+        frame: the encoded frame, addressed to the client's device.
+        key: the (message id, acked id) of the reply it waits for.
+    """
+
+    frame: bytes
+    key: _Key
 
 
 class PingClient:
@@ -185,6 +199,27 @@ class PingClient:
             PingNackError: the device refused.
             LinkClosedError: the link failed.
         """
+        prepared = self.prepare(message_id, fields, reply_id=reply_id)
+        return await self._exchange(prepared.frame, prepared.key, within_s)
+
+    def prepare(
+        self, message_id: int, fields: Mapping[str, Any], *, reply_id: int = d.COMMON_ACK
+    ) -> PreparedCommand:
+        """Frame a command once, for a driver that repeats it (the Ping360's sector angles).
+
+        Raises:
+            KeyError: the id is not in the table or a field is missing.
+        """
         frame = encode_message(self._table, message_id, fields, dst=self._dst)
         key = (d.COMMON_ACK, message_id) if reply_id == d.COMMON_ACK else (reply_id, 0)
-        return await self._exchange(frame, key, within_s)
+        return PreparedCommand(frame, key)
+
+    async def send_prepared(self, prepared: PreparedCommand, within_s: float) -> Fields:
+        """Send a :meth:`prepare`-d command and wait for its reply, as :meth:`command` does.
+
+        Raises:
+            TimeoutError: no reply within ``within_s`` clock seconds.
+            PingNackError: the device refused.
+            LinkClosedError: the link failed.
+        """
+        return await self._exchange(prepared.frame, prepared.key, within_s)

@@ -201,3 +201,37 @@ async def test_wrong_angle_and_inconsistent_length_rejected() -> None:
     scans = [sub.poll() for _ in range(sub.pending)]
     assert len(scans) == 1 and scans[0] is not None
     assert scans[0].ranges_m[0] == pytest.approx(150 * sample_spacing_m(222, 1500.0), abs=0.01)
+
+
+async def test_each_ping_sends_the_transducer_frame_for_its_angle() -> None:
+    # The driver frames its five commands once per session; what goes out must still be, ping
+    # after ping, exactly the transducer message for that angle (encoded here independently).
+    source = WallEchoSource(0.65)
+    driver, clock, _, link = make(source)
+    async with running(driver):
+        await advance(clock, 0.5)
+    expected = {
+        grad: encode_message(
+            PING360_DEFINITIONS,
+            d.PING360_TRANSDUCER,
+            {
+                "mode": 1,
+                "gain_setting": driver.config.gain_setting,
+                "angle": grad,
+                "transmit_duration": driver.transmit_duration,
+                "sample_period": driver.sample_period,
+                "transmit_frequency": driver.config.transmit_frequency_khz,
+                "number_of_samples": driver.config.number_of_samples,
+                "transmit": 1,
+                "reserved": 0,
+            },
+        )
+        for grad in driver.head_angles
+    }
+    # every frame with the transducer's message id (bytes 4..5 of the header)
+    pings = [f for f in link.sent if int.from_bytes(f[4:6], "little") == d.PING360_TRANSDUCER]
+    assert len(pings) >= 10  # two sectors and more: the cached frames are sent again
+    assert all(frame in expected.values() for frame in pings)
+    order = [next(g for g, f in expected.items() if f == frame) for frame in pings]
+    angles = list(driver.head_angles)
+    assert order == (angles * (len(order) // 5 + 1))[: len(order)]
