@@ -50,6 +50,8 @@ def _timed(owner: Any, name: str, label: str) -> None:
 
 
 def _instrument() -> None:
+    from asyncio import selector_events  # noqa: PLC0415
+
     from rovapp import ping_protocol  # noqa: PLC0415
     from rovapp.arbiter import Arbiter  # noqa: PLC0415
     from rovapp.control import ControlLoop  # noqa: PLC0415
@@ -70,6 +72,8 @@ def _instrument() -> None:
         (VehicleLink, "_dispatch"),
         (ping_protocol.PingFrameParser, "feed"),
         (ping360.Ping360Driver, "_evaluate"),
+        # every datagram the app sends (RC overrides, Ping requests, heartbeats)
+        (selector_events._SelectorDatagramTransport, "sendto"),  # type: ignore[attr-defined]
     ):
         _timed(owner, name, f"{owner.__name__}.{name}")
 

@@ -16,11 +16,19 @@ __all__ = ["PI3_SLOWDOWN", "SECTIONS", "TARGETS", "run_suite", "targets"]
 PI3_SLOWDOWN = 9.0
 
 #: Section names in run order.
-SECTIONS = ("classifier", "reducers", "controllers", "simulator", "latency", "processes")
+SECTIONS = (
+    "classifier",
+    "reducers",
+    "controllers",
+    "simulator",
+    "wake",
+    "latency",
+    "processes",
+)
 
 
 def _runners(config: Path, quick: bool) -> dict[str, Callable[[], dict[str, Any]]]:
-    from rovapp.bench import classifier, controllers, live, simulator  # noqa: PLC0415
+    from rovapp.bench import classifier, controllers, live, simulator, wake  # noqa: PLC0415
 
     live_s = 2.0 if quick else 30.0
     return {
@@ -28,6 +36,8 @@ def _runners(config: Path, quick: bool) -> dict[str, Callable[[], dict[str, Any]
         "reducers": lambda: classifier.reducer_figures(quick),
         "controllers": lambda: controllers.controller_figures(quick),
         "simulator": lambda: simulator.simulator_figures(config, quick),
+        # What an idle pause costs the next instructions: read the CPU shares below with it.
+        "wake": lambda: wake.wake_penalty(quick),
         # 60 s: ~2,000 readings, so the p99 rests on ~20 samples rather than 7.
         "latency": lambda: live.latency_figures(config, 2 * live_s, 0.5 if quick else 2.0),
         "processes": lambda: live.process_figures(config, live_s),

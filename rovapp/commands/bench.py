@@ -11,7 +11,9 @@ from rovapp.errors import UsageError
 
 __all__ = ["register", "run"]
 
-_SECTIONS = ("classifier", "reducers", "controllers", "simulator", "latency", "processes")
+# rovapp.bench.suite.SECTIONS, repeated so that --help does not import the suite (a test
+# keeps the two equal)
+_SECTIONS = ("classifier", "reducers", "controllers", "simulator", "wake", "latency", "processes")
 
 
 def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -25,7 +27,9 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         "control latency and CPU share at nominal rates against `rovapp sim` (next to the "
         "fixed-rate loop, control_trigger = [], as a peer), the CPU share, peak RSS and "
         "start-up time of `rovapp run` as its own process (CPU on the idle machine and with "
-        "every core kept busy by a nice-19 load), and the lockstep real-time factors. Takes a few "
+        "every core kept busy by a nice-19 load), the lockstep real-time factors, and the "
+        "machine's wake-up penalty (a sendto and a piece of Python work timed right after an "
+        "idle pause and warm: what every idle-to-busy transition of the app pays). Takes a few "
         "minutes; --quick is a smoke run whose figures are not meaningful. Exit 0 when it ran "
         "(missed targets are reported, not failed), 1 when a section could not run.",
     )

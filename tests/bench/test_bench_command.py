@@ -65,6 +65,10 @@ def test_quick_json_figures_have_the_documented_shape(quick_result: dict[str, ob
     assert latency["latency"]["total"]["n"] > 0
     assert latency["rates_hz"]["rc_override"] > 0
     assert latency["cpu_share_of_one_core"] > 0
+    wake = s["wake"]
+    for probe in ("sendto_us", "python_work_us"):
+        assert wake[probe]["first"] > 0
+        assert wake[probe]["warm"] > 0
     processes = s["processes"]
     assert processes["startup_to_ready_s"] > 0
     assert processes["peak_rss_mb"]["rovapp run"] > 0
@@ -81,6 +85,12 @@ def test_markdown_names_the_command_and_every_target(quick_result: dict[str, obj
     for name, *_ in TARGETS:
         assert f"| {name} |" in text
     assert quick_result["machine"]["cpu"] in text  # type: ignore[index]
+
+
+def test_the_command_offers_every_section() -> None:
+    from rovapp.commands.bench import _SECTIONS
+
+    assert _SECTIONS == SECTIONS
 
 
 def test_chain_follows_reading_to_next_fused_then_next_override() -> None:
