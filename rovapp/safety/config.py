@@ -245,12 +245,12 @@ class SafetyConfig(StrictModel):
         description="a sonar scan or Ping1D reading older than this does not count (5 Hz scans)",
     )
     wall_turn_deg: float = Field(
-        20.0,
+        30.0,
         gt=0,
         le=180,
         description="readings while the heading swung more than this within wall_turn_window_s"
-        " do not count: a corner turn brings the next wall into the side beams, down to ~0.3 m"
-        " for ~3 s, receding (the pushed vehicle swings ~10-13°)",
+        " do not count: a corner turn (~90°) brings the next wall into the side beams, down to"
+        " ~0.3 m for ~3 s, receding; a push onto the wall swings the vehicle by up to ~22°",
     )
     wall_turn_window_s: float = Field(
         3.0,

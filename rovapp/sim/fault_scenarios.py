@@ -206,9 +206,15 @@ def _check(
     return t, True, "neutral while the fault lasted"
 
 
-async def run_scenario(sc: Scenario, data: Mapping[str, Any]) -> ScenarioResult:
-    """Run ``sc`` on the raw config ``data`` (the shipped ``config.toml``), seeded and lockstep."""
-    more = variants.start_overrides(2, data) | dict(sc.overrides)
+async def run_scenario(
+    sc: Scenario, data: Mapping[str, Any], *, start_seed: int = 2
+) -> ScenarioResult:
+    """Run ``sc`` on the raw config ``data`` (the shipped ``config.toml``), seeded and lockstep.
+
+    ``start_seed`` picks the start pose and noise (as ``rovapp demo --seed``); the table in
+    ``docs/failsafes.md`` uses the default.
+    """
+    more = variants.start_overrides(start_seed, data) | dict(sc.overrides)
     loaded = parse_config(variants.apply(data, more), "config.toml")
     injector = FaultInjector(sc.faults, seed=7)
     samples: list[Sample] = []

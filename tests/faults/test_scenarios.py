@@ -47,6 +47,20 @@ async def test_a_fault_free_mission_raises_no_failsafe(shipped_config: dict[str,
     assert summary["highest_roll_s"] < 0.5  # the vertical test never came near roll_hold_s
 
 
+@pytest.mark.parametrize("start_seed", [1, 3, 4])
+async def test_the_wall_failsafe_holds_from_other_starts(
+    start_seed: int, shipped_config: dict[str, Any]
+) -> None:
+    """The push onto the wall from other start poses: timing shifts must not mask the fault.
+
+    The push swings the heading (up to ~22° seen), and the wall check ignores readings taken
+    while the heading swings more than ``wall_turn_deg``; at 20° one start pose lost the
+    failsafe to that rule, so the rule is checked on more than the table's run.
+    """
+    result = await run_scenario(scenario("wall_too_close"), shipped_config, start_seed=start_seed)
+    assert result.passed, f"start {start_seed}: {result.detail}; events {result.events}"
+
+
 def test_the_wall_scenario_runs_the_shipped_policy(shipped_config: dict[str, Any]) -> None:
     """No overrides, and its onset (and docs/failsafes.md) use config.toml's wall policy."""
     sc = scenario("wall_too_close")

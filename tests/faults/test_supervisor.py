@@ -175,9 +175,9 @@ def test_readings_while_turning_do_not_count() -> None:
     assert not rig.sup.events
     rig.run(4.05, 8.5, sonar=0.35, heading=225.0)  # steady: the 3 s window, then the 1 s hold
     assert [e.fault for e in rig.sup.events] == ["wall_too_close"]
-    # At most 20° of swing in the last 3 s from 6.56 s (the heading 3 s before reached 205°),
-    # then 1 s of hold.
-    assert 7.5 <= rig.sup.events[0].stamp <= 7.7
+    # At most wall_turn_deg = 30° of swing in the last 3 s from 6.33 s (the heading 3 s
+    # before reached 195°), then 1 s of hold.
+    assert 7.3 <= rig.sup.events[0].stamp <= 7.5
 
 
 def test_leak_surfaces_and_latches() -> None:
