@@ -12,11 +12,33 @@ import asyncio
 import contextvars
 import heapq
 import itertools
+import math
 import time
 from collections.abc import Callable
 from typing import Protocol, runtime_checkable
 
-__all__ = ["Clock", "Timer", "VirtualClock", "WallClock"]
+__all__ = ["Clock", "Timer", "VirtualClock", "WallClock", "next_tick"]
+
+#: A ``now`` within this fraction of a period before a tick counts as on it (float rounding).
+_TICK_SLACK = 1e-6
+
+
+def next_tick(now: float, period: float) -> float:
+    """The first multiple of ``period`` (counted from the clock's zero) after ``now``.
+
+    Periodic loops sleep until their next tick rather than until ``last + period``, so that
+    they share wake-ups: periods that divide one another (50 ms, 0.1 s, 0.2 s, 0.25 s, 1 s)
+    land on the same instants, and the safety supervisor, the link monitor and heartbeat, the
+    Ping1D poll, the sonar's sector start and the status writer wake the process together
+    instead of once each (the Linux kernel's ``round_jiffies`` does this for its own timers).
+    Every wake-up costs more than the work it does on an idle machine (``rovapp bench``'s
+    ``wake`` section). A loop that overran skips to the next tick instead of bursting.
+
+    ``period <= 0`` (back to back) returns ``now``.
+    """
+    if period <= 0.0:
+        return now
+    return (math.floor(now / period + _TICK_SLACK) + 1) * period
 
 
 @runtime_checkable

@@ -22,7 +22,7 @@ from typing import Any
 
 from rovapp.app import App, Service
 from rovapp.bus import Bus, Topic
-from rovapp.clock import Clock
+from rovapp.clock import Clock, next_tick
 from rovapp.logs import get_logger
 from rovapp.ops.config import OpsConfig
 from rovapp.ops.notify import Notifier
@@ -119,7 +119,7 @@ async def _announce(app: App, stop: asyncio.Event, ops: Ops, status: StatusServe
     ops.notifier.ready("running")
     clock = app.clock
     while True:
-        await clock.sleep(ops.status_period_s)
+        await clock.sleep_until(next_tick(clock.now(), ops.status_period_s))
         snap = (
             status.snapshot() if status is not None else status_snapshot(app.bus, clock, {}, None)
         )

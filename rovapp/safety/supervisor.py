@@ -26,7 +26,7 @@ from dataclasses import dataclass
 from typing import Any, Protocol
 
 from rovapp.bus import BoundedQueue, Bus
-from rovapp.clock import Clock
+from rovapp.clock import Clock, next_tick
 from rovapp.logs import get_logger
 from rovapp.messages import FailsafeEvent, SafetyStatus, SensorHealth, Topics
 from rovapp.safety.config import FaultRule, Reaction, SafetyConfig
@@ -188,14 +188,13 @@ class SafetySupervisor:
         self.start(self.clock.now())
         ready.set()
         period = 1.0 / self.config.rate_hz
-        deadline = self.clock.now()
         try:
             while True:
                 self.check(self.clock.now())
                 if self._disarm_task is not None and self._disarm_task.done():
                     await self._disarm_task  # surfaces its exception, if any
-                deadline = max(deadline + period, self.clock.now())
-                await self.clock.sleep_until(deadline)
+                # on the shared tick grid: the other periodic loops wake the process with us
+                await self.clock.sleep_until(next_tick(self.clock.now(), period))
         finally:
             for _, sub in self._subs:
                 sub.close()

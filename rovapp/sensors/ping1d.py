@@ -17,6 +17,7 @@ from brping import definitions as d
 from pydantic import Field, field_validator, model_validator
 
 from rovapp.bus import Topic
+from rovapp.clock import next_tick
 from rovapp.messages import RangeReading, Topics
 from rovapp.ping_protocol import PING1D_DEFINITIONS
 from rovapp.plugins import PluginContext
@@ -159,13 +160,11 @@ class Ping1DDriver(SupervisedDriver[ByteLink]):
     async def _poll(self, client: PingClient) -> None:
         c = self.config
         clock = self._clock
-        next_t = clock.now()
         missed = 0
         while True:
-            await clock.sleep_until(next_t)
-            next_t += c.interval_s
-            if next_t < clock.now():  # fell behind (slow replies): skip, never burst
-                next_t = clock.now() + c.interval_s
+            # On the shared tick grid (rovapp.clock.next_tick), so the request goes out on a
+            # wake-up the other periodic loops share; slow replies skip ticks, never burst.
+            await clock.sleep_until(next_tick(clock.now(), c.interval_s))
             try:
                 fields = await client.request(d.PING1D_DISTANCE, c.reply_timeout_s)
             except TimeoutError:

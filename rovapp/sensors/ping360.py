@@ -22,6 +22,7 @@ from typing import Any, ClassVar, Literal
 from brping import definitions as d
 from pydantic import Field, field_validator
 
+from rovapp.clock import next_tick
 from rovapp.messages import SonarScan, Topics
 from rovapp.ping_protocol import PING360_DEFINITIONS
 from rovapp.plugins import PluginContext
@@ -226,7 +227,9 @@ class Ping360Driver(SupervisedDriver[ByteLink]):
                 else:
                     self._reject("no wall return at any angle")
             self._health.maybe_publish()
-            await clock.sleep_until(start + self.config.cycle_period_s)
+            # The next sector starts on the shared tick grid (rovapp.clock.next_tick), at least
+            # cycle_period_s after this one started (a slow sector skips a tick).
+            await clock.sleep_until(next_tick(max(clock.now(), start), self.config.cycle_period_s))
 
     async def _ping(
         self, client: PingClient, grad: int, command: PreparedCommand

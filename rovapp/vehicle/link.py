@@ -26,7 +26,7 @@ from typing import Any, TypeVar
 import structlog
 
 from rovapp.bus import Bus
-from rovapp.clock import Clock
+from rovapp.clock import Clock, next_tick
 from rovapp.messages import Attitude, MavlinkTelemetry, SimTruth, Topics, VehicleStatus
 from rovapp.safety.signing import check_signing_mismatch, enable_signing
 from rovapp.tasks import TaskSet
@@ -349,14 +349,13 @@ class VehicleLink(LinkCommands):
 
     async def _heartbeat_loop(self) -> None:
         period = 1.0 / self.config.heartbeat_rate_hz
-        next_t = self.clock.now()
         while True:
             try:
                 await self.send(self.session.heartbeat())
             except ConnectionError:
                 return
-            next_t += period
-            await self.clock.sleep_until(next_t)
+            # the shared tick grid: the heartbeat leaves on a wake-up other loops share
+            await self.clock.sleep_until(next_tick(self.clock.now(), period))
 
     async def _monitor(self) -> None:
         while True:
@@ -374,7 +373,7 @@ class VehicleLink(LinkCommands):
                     self.log.error(
                         "autopilot heartbeat lost", timeout_s=self.config.heartbeat_timeout_s
                     )
-            await self.clock.sleep(_MONITOR_PERIOD_S)
+            await self.clock.sleep_until(next_tick(self.clock.now(), _MONITOR_PERIOD_S))
 
     async def _request_streams_task(self) -> None:
         with contextlib.suppress(ConnectionError):

@@ -5,7 +5,7 @@ import contextvars
 
 import pytest
 
-from rovapp.clock import Clock, VirtualClock, WallClock
+from rovapp.clock import Clock, VirtualClock, WallClock, next_tick
 
 
 def test_both_clocks_satisfy_protocol() -> None:
@@ -139,3 +139,29 @@ async def test_call_at_runs_once_in_its_context_and_not_after_cancel() -> None:
     await clock.advance(2.0)
     assert ran == [("now", 0.0, "armed"), ("keep", 1.0, "armed")]
     assert keep.cancel() is False  # it ran
+
+
+@pytest.mark.parametrize(
+    ("now", "period", "expected"),
+    [
+        (0.0, 0.05, 0.05),  # on a tick: the next one, never the same instant again
+        (0.01, 0.05, 0.05),
+        (0.0499, 0.05, 0.05),
+        (0.15 - 1e-12, 0.05, 0.2),  # a hair before a tick (float rounding) counts as on it
+        (0.26, 0.1, 0.3),  # an overrun skips to the next tick, no burst
+        (3.7, 0.0, 3.7),  # period 0: back to back
+    ],
+)
+def test_next_tick(now: float, period: float, expected: float) -> None:
+    assert next_tick(now, period) == pytest.approx(expected, abs=1e-12)
+
+
+def test_periods_that_divide_each_other_share_ticks() -> None:
+    # The supervisor (20 Hz), the Ping1D poll and link monitor (10 Hz), the sonar sector (5 Hz)
+    # and the heartbeat (1 Hz) on the wall clock's large values: every slower tick is a 20 Hz
+    # one, to well under the event loop's timer resolution.
+    start = 123_456.789
+    fast = {round(next_tick(start + 0.05 * i, 0.05), 6) for i in range(420)}
+    for period in (0.1, 0.2, 0.25, 1.0):
+        ticks = {round(next_tick(start + period * i, period), 6) for i in range(20)}
+        assert ticks <= fast, period
