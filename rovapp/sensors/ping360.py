@@ -77,7 +77,10 @@ class Ping360Config(SupervisedConfig):
         0, ge=0, le=1000, description="pulse length, µs; 0: the firmware engineer's formula"
     )
     cycle_period_s: float = Field(
-        0.2, ge=0.0, le=60.0, description="least time between sector starts (0: back to back)"
+        0.2,
+        ge=0.0,
+        le=60.0,
+        description="sector period: sectors start on its multiples (0: back to back)",
     )
     reply_timeout_s: float = Field(1.0, gt=0.0, le=10.0, description="wait per angle, s")
     max_missed: int = Field(
@@ -227,9 +230,10 @@ class Ping360Driver(SupervisedDriver[ByteLink]):
                 else:
                     self._reject("no wall return at any angle")
             self._health.maybe_publish()
-            # The next sector starts on the shared tick grid (rovapp.clock.next_tick), at least
-            # cycle_period_s after this one started (a slow sector skips a tick).
-            await clock.sleep_until(next_tick(max(clock.now(), start), self.config.cycle_period_s))
+            # Sectors start on the shared tick grid (rovapp.clock.next_tick): the multiples of
+            # cycle_period_s, so a slow sector skips a tick; only the first sector after a
+            # (re)connect can be closer than cycle_period_s to the next.
+            await clock.sleep_until(next_tick(clock.now(), self.config.cycle_period_s))
 
     async def _ping(
         self, client: PingClient, grad: int, command: PreparedCommand
