@@ -1,6 +1,6 @@
 """What waking up costs on this machine: the same work right after an idle pause and warm.
 
-The app is idle between events: ~120 wake-ups a second, each doing a little work (one datagram,
+The app is idle between events: ~80 wake-ups a second, each doing a little work (one datagram,
 one control cycle). On a bare-metal board the first instructions after a wake-up cost about what
 they cost warm. On a virtual machine whose idle vCPU is halted and handed back to the host,
 they can cost several times more: the caches, TLB and branch predictors were someone else's
