@@ -325,9 +325,17 @@ class MavlinkSession:
         return system in (0, self.source_system) and component in (0, self.source_component)
 
     # -- sending --------------------------------------------------------------------------------
+    def _pack(self, msg: Any) -> bytes:
+        # pymavlink advances the sequence number only in MAVLink.send(), which we do not use
+        # (the transport sends): without this every frame went out as seq 0, and ArduSub's
+        # link statistics (SYS_STATUS drop_rate_comm) count the repeats as lost packets.
+        frame = bytes(msg.pack(self._tx))
+        self._tx.seq = (self._tx.seq + 1) % 256
+        return frame
+
     def heartbeat(self) -> bytes:
         """Our HEARTBEAT: an onboard computer, not an autopilot."""
-        return bytes(
+        return self._pack(
             self._tx.heartbeat_encode(
                 mavlink.MAV_TYPE_ONBOARD_CONTROLLER,
                 mavlink.MAV_AUTOPILOT_INVALID,
@@ -335,7 +343,7 @@ class MavlinkSession:
                 0,
                 mavlink.MAV_STATE_ACTIVE,
                 3,
-            ).pack(self._tx)
+            )
         )
 
     def rc_override(self, channels: Sequence[int]) -> bytes:
@@ -352,7 +360,7 @@ class MavlinkSession:
         msg = self._tx.rc_channels_override_encode(
             self.target_system, self.target_component, *values
         )
-        return bytes(msg.pack(self._tx))
+        return self._pack(msg)
 
     def command_long(
         self, command: int, params: Sequence[float] = (), confirmation: int = 0
@@ -366,7 +374,7 @@ class MavlinkSession:
         msg = self._tx.command_long_encode(
             self.target_system, self.target_component, command, confirmation, *p
         )
-        return bytes(msg.pack(self._tx))
+        return self._pack(msg)
 
     def arm_disarm(self, arm: bool, *, force: bool = False, confirmation: int = 0) -> bytes:
         """MAV_CMD_COMPONENT_ARM_DISARM (param2 = 21196 forces)."""
@@ -416,12 +424,12 @@ class MavlinkSession:
         msg = self._tx.param_request_read_encode(
             self.target_system, self.target_component, name.encode("ascii"), -1
         )
-        return bytes(msg.pack(self._tx))
+        return self._pack(msg)
 
     def manual_control(self, x: int, y: int, z: int, r: int) -> bytes:
         """MANUAL_CONTROL to the autopilot (ArduSub: z 0..1000 with 500 neutral)."""
         msg = self._tx.manual_control_encode(self.target_system, x, y, z, r, 0)
-        return bytes(msg.pack(self._tx))
+        return self._pack(msg)
 
     # -- state readout --------------------------------------------------------------------------
     def __repr__(self) -> str:

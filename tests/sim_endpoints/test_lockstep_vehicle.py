@@ -243,3 +243,20 @@ def test_garbage_on_the_mavlink_link_is_skipped_and_counted() -> None:
     ]
     assert [(a.command, a.result) for a in acks] == [(ARM, mavlink.MAV_RESULT_ACCEPTED)]
     assert ap.armed and ap.bad_frames > 0
+
+
+def test_the_emulator_numbers_its_frames_as_ardusub_does() -> None:
+    from rovapp.sim.autopilot import ArduSubEmulator
+    from rovapp.sim.engine import Simulation
+
+    ap = ArduSubEmulator(Simulation(SimConfig()), boot_time=0.0)
+    frames: list[bytes] = []
+    t = 0.0
+    while len(frames) < 300:
+        t += 0.01
+        ap.tick(t)
+        frames += ap.drain()
+    parser = mavlink.MAVLink(None, 255, 190)
+    seqs = [m.get_seq() for f in frames for m in parser.parse_buffer(f) or []]
+    assert len(seqs) == len(frames)
+    assert seqs == [i % 256 for i in range(len(seqs))]

@@ -197,3 +197,14 @@ def test_what_the_app_reads_is_decoded_even_when_telemetry_is_trimmed() -> None:
     # The user's names first, then the drivers' and the supervisor's, each once.
     assert got == ("VFR_HUD", "ATTITUDE", "SCALED_PRESSURE2", "SERVO_OUTPUT_RAW", "SYS_STATUS")
     assert with_telemetry_read(trimmed, [], supervised=False) is trimmed
+
+
+def test_every_frame_we_send_takes_the_next_sequence_number() -> None:
+    # ArduSub counts gaps in seq as lost packets (SYS_STATUS drop_rate_comm); pymavlink only
+    # advances it in MAVLink.send(), which the session does not use.
+    s = MavlinkSession()
+    frames = [s.heartbeat(), s.rc_override([1500] * 8), s.arm_disarm(True)]
+    frames.append(s.param_request_read("X"))
+    frames += [s.rc_override([1500] * 8) for _ in range(300)]
+    seqs = [decode(f)[0].get_seq() for f in frames]
+    assert seqs == [i % 256 for i in range(len(frames))]
