@@ -327,8 +327,9 @@ class MavlinkSession:
     # -- sending --------------------------------------------------------------------------------
     def _pack(self, msg: Any) -> bytes:
         # pymavlink advances the sequence number only in MAVLink.send(), which we do not use
-        # (the transport sends): without this every frame went out as seq 0, and ArduSub's
-        # link statistics (SYS_STATUS drop_rate_comm) count the repeats as lost packets.
+        # (the transport sends): without this every frame went out as seq 0, and whoever
+        # watches the link for loss (pymavlink's mavutil packet_loss(), MAVProxy, QGC, all
+        # fed by mavlink-router on BlueOS) counts 255 lost packets per frame.
         frame = bytes(msg.pack(self._tx))
         self._tx.seq = (self._tx.seq + 1) % 256
         return frame

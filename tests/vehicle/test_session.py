@@ -200,8 +200,8 @@ def test_what_the_app_reads_is_decoded_even_when_telemetry_is_trimmed() -> None:
 
 
 def test_every_frame_we_send_takes_the_next_sequence_number() -> None:
-    # ArduSub counts gaps in seq as lost packets (SYS_STATUS drop_rate_comm); pymavlink only
-    # advances it in MAVLink.send(), which the session does not use.
+    # Link monitors count gaps in seq as lost packets (pymavlink's mavutil, MAVProxy, QGC);
+    # pymavlink only advances it in MAVLink.send(), which the session does not use.
     s = MavlinkSession()
     frames = [s.heartbeat(), s.rc_override([1500] * 8), s.arm_disarm(True)]
     frames.append(s.param_request_read("X"))

@@ -135,7 +135,7 @@ class ArduSubEmulator:
             self._out.append(pack_unsigned(mav, msg))  # the same bytes, less per-frame work
         else:
             self._out.append(bytes(msg.pack(mav)))  # signed: pymavlink signs (signing.py)
-        # As ArduSub does (pymavlink only counts in MAVLink.send(), which is not used here).
+        # One more per frame, as ArduSub's (pymavlink only counts in MAVLink.send(), unused here).
         mav.seq = (mav.seq + 1) % 256
 
     def statustext(self, severity: int, text: str) -> None:
