@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import socket
 import time
+from collections.abc import Callable
 from typing import Any
 
 __all__ = ["wake_penalty"]
@@ -28,6 +29,27 @@ def _python_work() -> int:
     for i in range(300):
         d[i] = i * 2
     return sum(d.values())
+
+
+def _first_and_warm(
+    action: Callable[[], object],
+    samples: int,
+    idle_s: float,
+    after: Callable[[], object] = lambda: None,
+) -> tuple[float, float]:
+    """Mean seconds of ``action`` right after ``idle_s`` of sleep, and of a second one at once."""
+    first = warm = 0.0
+    for _ in range(samples):
+        time.sleep(idle_s)
+        t0 = time.perf_counter()
+        action()
+        t1 = time.perf_counter()
+        action()
+        t2 = time.perf_counter()
+        first += t1 - t0
+        warm += t2 - t1
+        after()
+    return first / samples, warm / samples
 
 
 def wake_penalty(quick: bool = False, *, idle_s: float = 0.025) -> dict[str, Any]:
@@ -45,35 +67,18 @@ def wake_penalty(quick: bool = False, *, idle_s: float = 0.025) -> dict[str, Any
         rx.bind(("127.0.0.1", 0))
         rx.setblocking(False)
         addr = rx.getsockname()
-        send_first = send_warm = work_first = work_warm = 0.0
-        for _ in range(samples):
-            time.sleep(idle_s)
-            t0 = time.perf_counter()
-            tx.sendto(payload, addr)
-            t1 = time.perf_counter()
-            tx.sendto(payload, addr)
-            t2 = time.perf_counter()
-            send_first += t1 - t0
-            send_warm += t2 - t1
-            _drain(rx)
-        for _ in range(samples):
-            time.sleep(idle_s)
-            t0 = time.perf_counter()
-            _python_work()
-            t1 = time.perf_counter()
-            _python_work()
-            t2 = time.perf_counter()
-            work_first += t1 - t0
-            work_warm += t2 - t1
-    us = 1e6 / samples
+        send = _first_and_warm(
+            lambda: tx.sendto(payload, addr), samples, idle_s, lambda: _drain(rx)
+        )
+    work = _first_and_warm(_python_work, samples, idle_s)
     return {
         "idle_s": idle_s,
         "samples": samples,
-        "sendto_us": {"first": send_first * us, "warm": send_warm * us},
-        "python_work_us": {"first": work_first * us, "warm": work_warm * us},
+        "sendto_us": {"first": send[0] * 1e6, "warm": send[1] * 1e6},
+        "python_work_us": {"first": work[0] * 1e6, "warm": work[1] * 1e6},
         "ratios": {
-            "sendto_first/warm": send_first / send_warm if send_warm else None,
-            "python_first/warm": work_first / work_warm if work_warm else None,
+            "sendto_first/warm": send[0] / send[1] if send[1] else None,
+            "python_first/warm": work[0] / work[1] if work[1] else None,
         },
     }
 

@@ -2,6 +2,7 @@ from __future__ import annotations
 
 import math
 import random
+from typing import Any
 
 import pytest
 from hypothesis import given, settings
@@ -22,12 +23,16 @@ def headings(sub: object) -> list[HeadingReading]:
     return out
 
 
-async def test_mavlink_compass_from_attitude_yaw() -> None:
+def _mavlink_compass() -> tuple[Any, VirtualClock, MavlinkCompass, Any]:
     ctx = context("compass")
     clock = ctx.clock
     assert isinstance(clock, VirtualClock)
     driver = MavlinkCompass(MavlinkCompassConfig(), ctx, rng=random.Random(0))
-    sub = ctx.bus.queue(Topics.HEADING, "t")
+    return ctx, clock, driver, ctx.bus.queue(Topics.HEADING, "t")
+
+
+async def test_mavlink_compass_from_attitude_yaw() -> None:
+    ctx, clock, driver, sub = _mavlink_compass()
     async with running(driver) as ready:
         await advance(clock, 0.05)
         for yaw in (-math.pi / 2, 0.1, 7.0):  # 7 rad is impossible: rejected
@@ -172,11 +177,7 @@ def test_line_splitter_recovers_every_sentence_from_noise(
 async def test_mavlink_compass_feed_is_not_crowded_by_other_telemetry() -> None:
     # A burst of other messages right after an ATTITUDE (a reconnect flushes a backlog) must
     # not push it out of the driver's 16-slot feed: the feed only takes the names it reads.
-    ctx = context("compass")
-    clock = ctx.clock
-    assert isinstance(clock, VirtualClock)
-    driver = MavlinkCompass(MavlinkCompassConfig(), ctx, rng=random.Random(0))
-    sub = ctx.bus.queue(Topics.HEADING, "t")
+    ctx, clock, driver, sub = _mavlink_compass()
     async with running(driver):
         await advance(clock, 0.05)
         ctx.bus.publish(
