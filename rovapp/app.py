@@ -50,6 +50,10 @@ class OutputStage(Service, Protocol):
         """Latch neutral thrust, send it, then disarm. Must be safe to call at any time."""
         ...
 
+    async def shutdown(self) -> None:
+        """On the way out: :meth:`safe_stop` if it commands the vehicle, else send nothing."""
+        ...
+
 
 @dataclass
 class AppParts:
@@ -61,6 +65,7 @@ class AppParts:
         vehicle: services started first and stopped last (the vehicle link).
         output: the output stage, if any (started with the vehicle services).
         control: services started once all sensors are ready (the control loop, mission).
+        commands: the operator command service (the lifecycle controller), if any.
     """
 
     sensors: list[SensorDriver] = field(default_factory=list)
@@ -68,6 +73,7 @@ class AppParts:
     vehicle: list[Service] = field(default_factory=list)
     output: OutputStage | None = None
     control: list[Service] = field(default_factory=list)
+    commands: Any = None
 
 
 def build_plugins(
@@ -216,7 +222,7 @@ class App:
             return
         try:
             async with asyncio.timeout(limit_s):
-                await self.parts.output.safe_stop()
+                await self.parts.output.shutdown()
         except TimeoutError:
             self.log.error("shutdown_stage_timeout", stage="output", timeout_s=limit_s)
 

@@ -23,6 +23,7 @@ COMMANDS: tuple[str, ...] = (
     "sim",
     "probe",
     "status",
+    "mission",
     "dataset",
     "train",
     "report",

@@ -21,14 +21,19 @@ from rovapp.bus import Bus
 from rovapp.clock import Clock
 from rovapp.config import LoadedConfig
 from rovapp.control import ControlLoop, NavigationConfig
+from rovapp.lifecycle.controller import LifecycleController
 from rovapp.logs import get_logger
 from rovapp.ops.watchdog import NULL_HEARTBEAT, Heartbeat
 from rovapp.safety.gate import SafetyGate
 from rovapp.safety.supervisor import SUPERVISOR_TELEMETRY, SafetySupervisor
 from rovapp.sensors.telemetry_driver import TelemetryDriver
 from rovapp.vehicle.config import VehicleConfig
+from rovapp.vehicle.output import OutputMode, RcOverrideWriter, driven_channels
 
-__all__ = ["AutopilotSetup", "build_parts", "with_telemetry_read"]
+__all__ = ["LIFECYCLE_TELEMETRY", "AutopilotSetup", "build_parts", "with_telemetry_read"]
+
+#: Telemetry the lifecycle reads (the pilot-takeover watch, reboot signs).
+LIFECYCLE_TELEMETRY = frozenset({"RC_CHANNELS", "ATTITUDE"})
 
 
 class AutopilotSetup:
@@ -88,22 +93,34 @@ class AutopilotSetup:
 
 
 def with_telemetry_read(
-    vehicle: VehicleConfig, sensors: list[Any], *, supervised: bool
+    vehicle: VehicleConfig,
+    sensors: list[Any],
+    *,
+    supervised: bool,
+    rc_channels_hz: float | None = None,
 ) -> VehicleConfig:
     """``vehicle`` with every telemetry name the app itself reads added to ``telemetry``.
 
     The link decodes only the names listed (and its own); a MAVLink-fed driver's message
-    (``[sensors.*] message``) and the supervisor's (SYS_STATUS for the leak check,
-    SERVO_OUTPUT_RAW and ATTITUDE for the dead-thruster detector) must never be left out by a
-    trimmed list, so they are appended to the user's, in that order.
+    (``[sensors.*] message``), the supervisor's (SYS_STATUS for the leak check,
+    SERVO_OUTPUT_RAW and ATTITUDE for the dead-thruster detector) and the lifecycle's
+    (RC_CHANNELS for the pilot-takeover watch, ATTITUDE's boot clock) must never be left out
+    by a trimmed list, so they are appended to the user's, in that order. With
+    ``rc_channels_hz``, RC_CHANNELS is also requested at least that fast (ArduSub's default,
+    2 Hz, would make a takeover take seconds).
     """
     read = [n for s in sensors if isinstance(s, TelemetryDriver) for n in sorted(s.names)]
     if supervised:
         read += sorted(SUPERVISOR_TELEMETRY)
+    update: dict[str, Any] = {}
+    if rc_channels_hz is not None:
+        read += sorted(LIFECYCLE_TELEMETRY)
+        if vehicle.streams.get("RC_CHANNELS", 0.0) < rc_channels_hz:
+            update["streams"] = {**vehicle.streams, "RC_CHANNELS": rc_channels_hz}
     missing = [n for n in dict.fromkeys(read) if n not in vehicle.telemetry]
-    if not missing:
-        return vehicle
-    return vehicle.model_copy(update={"telemetry": (*vehicle.telemetry, *missing)})
+    if missing:
+        update["telemetry"] = (*vehicle.telemetry, *missing)
+    return vehicle.model_copy(update=update) if update else vehicle
 
 
 def build_parts(
@@ -128,14 +145,30 @@ def build_parts(
     shared: dict[str, object] = dict(services or {})
     root = config.root
     sensors = build_plugins(config.sensors, bus, clock, shared, "sensor")
+    takeover = root.app.takeover
     link = open_link(
-        with_telemetry_read(root.vehicle, sensors, supervised=root.safety.enabled),
+        with_telemetry_read(
+            root.vehicle,
+            sensors,
+            supervised=root.safety.enabled,
+            rc_channels_hz=takeover.rc_channels_hz if takeover.enabled else None,
+        ),
         bus,
         clock,
         transport=shared.get("vehicle.transport"),  # type: ignore[arg-type]
         log=get_logger("vehicle.link"),
     )
-    output = make_output_stage(link, bus, clock, root.vehicle, log=get_logger("vehicle.output"))
+    immediate = root.app.start == "immediate"
+    # Operator start: the output stage sends nothing until a START (the pilot has the vehicle).
+    output = make_output_stage(
+        link,
+        bus,
+        clock,
+        root.vehicle,
+        log=get_logger("vehicle.output"),
+        mode=OutputMode.DRIVE if immediate else OutputMode.OFF,
+    )
+    frames = output.writer  # the pilot watch listens to what actually leaves
     heartbeat = shared.get("heartbeat", NULL_HEARTBEAT)
     assert isinstance(heartbeat, Heartbeat)
     control = ControlLoop.from_config(
@@ -148,29 +181,53 @@ def build_parts(
         services=shared,
         log=get_logger("control"),
         heartbeat=heartbeat,
+        exit_on_finish=immediate,
     )
     control_services: list[Service] = [control]
+    supervisor: SafetySupervisor | None = None
     if root.safety.enabled:
         # The gate wraps the output stage's writer: failsafes reach the autopilot on its next frame.
         gate = SafetyGate(output.writer, root.safety.surface_heave)
         output.writer = gate
-        control_services.append(
-            SafetySupervisor(
-                root.safety,
-                bus,
-                clock,
-                gate=gate,
-                output=output,
-                link=link,
-                mission=control.mission,
-                flight_mode=root.app.flight_mode,
-                log=get_logger("safety"),
-            )
+        supervisor = SafetySupervisor(
+            root.safety,
+            bus,
+            clock,
+            gate=gate,
+            output=output,
+            link=link,
+            mission=control.mission,
+            flight_mode=root.app.flight_mode,
+            log=get_logger("safety"),
+            reboot_gap_s=takeover.reboot_gap_s,
         )
+        control_services.append(supervisor)
+    lifecycle = LifecycleController(
+        bus,
+        clock,
+        link=link,
+        output=output,
+        control=control,
+        supervisor=supervisor,
+        start=root.app.start,
+        abort=root.app.abort,
+        flight_mode=root.app.flight_mode,
+        takeover=takeover,
+        channels=driven_channels(root.vehicle.output),
+        log=get_logger("lifecycle"),
+    )
+    if isinstance(frames, RcOverrideWriter):
+        frames.listener = lambda values: lifecycle.watch.sent(values, clock.now())
+    control_services.append(lifecycle)
     vehicle: list[Service] = [
         link,
+        # immediate: mode and arming before the control stage, as the demo always did; operator:
+        # only the checks (RC_OVERRIDE_TIME), the lifecycle arms on START
         AutopilotSetup(
-            link, root.app.flight_mode, arm=root.app.arm, timeout_s=root.app.ready_timeout_s
+            link,
+            root.app.flight_mode if immediate else None,
+            arm=immediate,
+            timeout_s=root.app.ready_timeout_s,
         ),
     ]
     return AppParts(
@@ -179,4 +236,5 @@ def build_parts(
         vehicle=vehicle,
         output=output,
         control=control_services,
+        commands=lifecycle,
     )

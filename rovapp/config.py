@@ -17,10 +17,11 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
 from rovapp.arbiter import ArbiterConfig
 from rovapp.errors import ConfigError, PluginError
+from rovapp.lifecycle.config import TakeoverConfig
 from rovapp.mission import MissionConfig
 from rovapp.models import StrictModel
 from rovapp.ops.config import OpsConfig
@@ -40,6 +41,7 @@ __all__ = [
     "StrictModel",
     "VehicleConfig",
     "format_validation_error",
+    "link_is_loopback",
     "load_config",
     "parse_config",
 ]
@@ -89,8 +91,32 @@ class AppConfig(StrictModel):
         description="ArduSub mode set before the mission (ALT_HOLD: yaw and heave are rates, "
         "depth and heading held at neutral sticks); none: leave the mode as it is",
     )
-    arm: bool = Field(True, description="arm the vehicle once the drivers are ready")
+    start: Literal["operator", "immediate"] = Field(
+        "operator",
+        description="operator: start idle and disarmed, sending nothing, and arm only on an "
+        "operator START (the service); immediate: start the mission as soon as everything is "
+        "ready (rovapp demo, tests, the simulator; refused unless the vehicle link is loopback)",
+    )
+    abort: Literal["surface", "disarm"] = Field(
+        "surface",
+        description="an operator ABORT: surface with the mission's behaviours, then neutral and "
+        "disarm; or neutral and disarm at once",
+    )
+    arm: bool | None = Field(
+        None, exclude=True, description="removed: replaced by start (see its description)"
+    )
+    takeover: TakeoverConfig = TakeoverConfig()
     shutdown: ShutdownConfig = ShutdownConfig()
+
+    @field_validator("arm")
+    @classmethod
+    def _arm_removed(cls, value: bool | None) -> None:
+        if value is not None:
+            msg = (
+                'replaced by [app] start: "operator" arms on an operator START (the service), '
+                '"immediate" arms as soon as the drivers are ready (demo, tests, simulator)'
+            )
+            raise ValueError(msg)
 
 
 class PluginSection(BaseModel):
@@ -251,6 +277,7 @@ def parse_config(
         root = RovConfig.model_validate(data)
     except ValidationError as exc:
         raise format_validation_error(file, exc, model=RovConfig) from None
+    _check_start_policy(file, root)
     registry = registry if registry is not None else PluginRegistry.discover()
     return LoadedConfig(
         file,
@@ -258,6 +285,35 @@ def parse_config(
         _instances(file, PluginKind.SENSOR, root.sensors, registry),
         _instances(file, PluginKind.BEHAVIOUR, root.behaviours, registry),
     )
+
+
+def link_is_loopback(connection: str) -> bool:
+    """True when ``[vehicle] connection`` can only reach this machine (udp/tcp on loopback)."""
+    import ipaddress  # noqa: PLC0415 - only at config check
+
+    kind, _, rest = connection.partition(":")
+    if kind == "memory":
+        return True
+    if kind not in {"udpin", "udpout", "tcp"}:
+        return False  # serial: a real autopilot on a wire
+    host = rest.rpartition(":")[0].strip("[]")
+    if host == "localhost":
+        return True
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return False
+
+
+def _check_start_policy(file: str, root: RovConfig) -> None:
+    """``start = "immediate"`` arms without an operator: only against a simulator on loopback."""
+    if root.app.start == "immediate" and not link_is_loopback(root.vehicle.connection):
+        raise ConfigError(
+            file,
+            f'app.start = "immediate": refused with vehicle.connection = '
+            f"{root.vehicle.connection!r}; immediate arms and drives without an operator, "
+            'so it is allowed only on a loopback link (a simulator); use start = "operator"',
+        )
 
 
 def load_config(path: str | Path, registry: PluginRegistry | None = None) -> LoadedConfig:

@@ -59,6 +59,9 @@ class ControlLoop:
         log: a structlog logger (default: a fresh one bound to ``control``).
         heartbeat: called after every completed cycle (the systemd watchdog pinger).
         trigger: topic names or shell patterns whose publishes start a cycle (empty: fixed rate).
+        exit_on_finish: return once the mission finished (``[app] start = "immediate"``: the
+            run ends with the mission); False keeps cycling (neutral commands) for the next
+            operator START.
     """
 
     def __init__(
@@ -73,6 +76,7 @@ class ControlLoop:
         log: Any = None,
         heartbeat: Heartbeat = NULL_HEARTBEAT,
         trigger: Sequence[str] = (),
+        exit_on_finish: bool = True,
     ) -> None:
         if rate_hz <= 0:
             raise ValueError(f"rate_hz must be positive, got {rate_hz}")
@@ -86,6 +90,8 @@ class ControlLoop:
         #: Called after every completed cycle: systemd's watchdog follows the loop itself.
         self.heartbeat = heartbeat
         self.trigger = tuple(trigger)
+        self.exit_on_finish = exit_on_finish
+        self._finish_logged = False
         self._prepared = False
         self.cycles = 0
         #: Cycles started by a trigger-topic publish (the rest ran on the period).
@@ -107,6 +113,7 @@ class ControlLoop:
         log: Any = None,
         heartbeat: Heartbeat = NULL_HEARTBEAT,
         trigger: Sequence[str] = (),
+        exit_on_finish: bool = True,
     ) -> ControlLoop:
         """Build the mission, the behaviour plugins and the arbiter from configuration.
 
@@ -120,6 +127,7 @@ class ControlLoop:
             services: extra shared objects for the plugins; ``mission`` is added here.
             log: a structlog logger.
             heartbeat: called after every cycle (the systemd watchdog).
+            exit_on_finish: return once the mission finished (see the class).
 
         Returns:
             The loop, not yet running.
@@ -147,7 +155,23 @@ class ControlLoop:
             log=base_log.bind(kind="control"),
             heartbeat=heartbeat,
             trigger=trigger,
+            exit_on_finish=exit_on_finish,
         )
+
+    def restart(self) -> None:
+        """A fresh run: the mission from its first phase, every behaviour's controllers reset.
+
+        The behaviours kept cycling while nobody drove (their incremental PD outputs would
+        otherwise carry the idle time's windup into the first commands).
+        """
+        self.mission.restart()
+        self.reset_behaviours()
+
+    def reset_behaviours(self) -> None:
+        """Reset every behaviour's controllers, keep the mission (a RESUME after the pilot)."""
+        for behaviour in self.behaviours:
+            behaviour.deactivate()
+            behaviour.activate()
 
     async def prepare(self) -> None:
         """Run each behaviour's ``prepare()`` (model loading: file I/O) in a worker thread.
@@ -222,9 +246,13 @@ class ControlLoop:
                 now = self.clock.now()
                 self.cycle(now)
                 self.heartbeat.heartbeat()
-                if self.mission.finished:
+                if self.mission.finished and not self._finish_logged:
+                    self._finish_logged = True
                     self.log.info("mission finished", **_status_fields(self.mission, now))
-                    return
+                    if self.exit_on_finish:
+                        return
+                elif not self.mission.finished:
+                    self._finish_logged = False
                 if watch is not None:
                     # Event-driven: the next reading, or one period of silence, whichever first.
                     if await wake.wait_until(now + self.period):

@@ -20,12 +20,14 @@ __all__ = [
     "ArbiterDebug",
     "Attitude",
     "BehaviourCommand",
+    "CommandAnswer",
     "ContourClass",
     "DepthReading",
     "Dof",
     "FailsafeEvent",
     "FusedCommand",
     "HeadingReading",
+    "LifecycleStatus",
     "MavlinkTelemetry",
     "RangeReading",
     "SafetyStatus",
@@ -224,6 +226,40 @@ class SafetyStatus:
 
 
 @dataclass(frozen=True, slots=True)
+class LifecycleStatus:
+    """The mission lifecycle (``rovapp.lifecycle``), published on every change and once a second.
+
+    ``state`` is one of idle, running, paused, finished, aborted, pilot, failsafe; ``engaged``
+    is True while rovapp commands the thrusters (running, paused, and an abort or failsafe
+    still surfacing); ``reason`` says why the state was entered; ``pilot`` is the last pilot
+    sign (``rc_channels ch5=1660``, ``mode MANUAL``, ``disarm``, ``operator``) or empty.
+    """
+
+    stamp: float
+    state: str
+    since: float
+    engaged: bool
+    reason: str
+    start_policy: str  # operator | immediate
+    last_command: str  # "start accepted (uid 1000)", or empty
+    pilot: str = ""
+    suspect_samples: int = 0  # RC_CHANNELS samples that looked like a pilot (all time)
+    neutral_interference: int = 0  # samples with a centred stick overwriting ours (a joystick)
+
+
+@dataclass(frozen=True, slots=True)
+class CommandAnswer:
+    """One operator command and its answer (recorded: who asked what, and what happened)."""
+
+    stamp: float
+    command: str  # start | pause | resume | abort | stop | pilot
+    who: str  # "uid 1000" (status socket), "http 127.0.0.1" (console), "config" (start policy)
+    accepted: bool
+    state: str  # the lifecycle state after the command
+    reasons: tuple[str, ...] = ()  # why it was refused (or what happened), one line each
+
+
+@dataclass(frozen=True, slots=True)
 class SimTruth:
     """Simulator ground truth at one instant (sim only): recorded for evaluation, never control.
 
@@ -261,3 +297,6 @@ class Topics:
     SAFETY = Topic("safety.status", SafetyStatus)
     #: Sim only; nothing in the control path subscribes (``docs/dataset.md``).
     GROUND_TRUTH = Topic("sim.truth", SimTruth)
+    #: The mission lifecycle state (``rovapp.lifecycle``) and every operator command's answer.
+    LIFECYCLE = Topic("mission.lifecycle", LifecycleStatus)
+    COMMANDS = Topic("mission.commands", CommandAnswer)

@@ -219,6 +219,23 @@ class Mission:
         self._side = config.wall_side
         # Turning towards the open side: clockwise (+) when the wall is on port.
         self._turn_sign = 1.0 if self._side is WallSide.PORT else -1.0
+        self._held_since: float | None = None  # set while anyone holds the mission
+        self._holders: set[str] = set()  # who holds it: "safety" (a failsafe), "operator"
+        self._reset()
+
+    def restart(self) -> None:
+        """Back to the plan's first phase, every count at zero (an operator START after an end).
+
+        The mission clock starts again at the next :meth:`step`; holds are kept (the lifecycle
+        releases its own).
+        """
+        holders, held_since = set(self._holders), self._held_since
+        self._reset()
+        self._holders.update(holders)
+        self._held_since = held_since
+
+    def _reset(self) -> None:
+        config = self.config
         self._phase = Phase.SCAN if config.acquire else Phase.APPROACH
         self._phase_start: float | None = None
         self._mission_start: float | None = None
@@ -245,7 +262,8 @@ class Mission:
         self._front_hits = 0
         self._heading_offset = 0.0
         self._turning = False
-        self._held_since: float | None = None  # set while a failsafe holds the mission
+        self._held_since = None
+        self._holders = set()
 
     # -- MissionReferences ------------------------------------------------------------------
     @property
@@ -423,22 +441,35 @@ class Mission:
     # -- failsafe hooks (rovapp.safety) -----------------------------------------------------
     @property
     def held(self) -> bool:
-        """True while a failsafe holds the mission (its phase clocks are stopped)."""
+        """True while a failsafe or the operator holds the mission (its clocks are stopped)."""
         return self._held_since is not None
+
+    @property
+    def holders(self) -> frozenset[str]:
+        """Who holds the mission now (empty: it advances)."""
+        return frozenset(self._holders)
 
     @property
     def aborted(self) -> bool:
         """True once the mission was aborted (it then surfaces and finishes)."""
         return self._aborted
 
-    def hold(self, now: float) -> None:
-        """Stop advancing (a short sensor gap): phases and timeouts wait for :meth:`resume`."""
-        if self._held_since is None and not self._finished:
+    def hold(self, now: float, source: str = "safety") -> None:
+        """Stop advancing (a short sensor gap, a PAUSE): phases and timeouts wait for resume.
+
+        Holds by different ``source`` s stack: the mission advances again once every holder
+        resumed (a failsafe clearing must not end an operator's pause).
+        """
+        if self._finished:
+            return
+        self._holders.add(source)
+        if self._held_since is None:
             self._held_since = now
 
-    def resume(self, now: float) -> None:
+    def resume(self, now: float, source: str = "safety") -> None:
         """Continue where :meth:`hold` stopped; the held time does not count against timeouts."""
-        if self._held_since is None:
+        self._holders.discard(source)
+        if self._held_since is None or self._holders:
             return
         held = now - self._held_since
         self._held_since = None
@@ -449,8 +480,9 @@ class Mission:
         self._settled_since = None  # settling must be seen again after the gap
 
     def abort(self, now: float, reason: str) -> None:
-        """Abort from outside (a failsafe): surface, then finish (neutral and disarm)."""
+        """Abort from outside (a failsafe, an operator ABORT): surface, then finish."""
         self._held_since = None
+        self._holders.clear()
         if not self._finished and not self._aborted:
             self._finish(now, reason, aborted=True)
 

@@ -130,3 +130,7 @@ class FakeOutput:
         self.journal.note("output.neutral")
         self.disarmed = True
         self.journal.note("output.disarmed")
+
+    async def shutdown(self) -> None:
+        """The app's exit: this fake always commands the vehicle, so :meth:`safe_stop`."""
+        await self.safe_stop()

@@ -9,7 +9,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-__all__ = ["query_status", "register", "run"]
+__all__ = ["ask_service", "query_status", "register", "run"]
 
 
 def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -36,17 +36,20 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     parser.set_defaults(handler=run)
 
 
-def query_status(path: Path, timeout: float = 3.0) -> dict[str, Any]:
-    """Send one status request to the socket at ``path`` and return the answer.
+def query_status(
+    path: Path, timeout: float = 3.0, request: dict[str, Any] | None = None
+) -> dict[str, Any]:
+    """Send one request (default: status) to the socket at ``path`` and return the answer.
 
     Raises:
         OSError: nothing listens there (or it is not ours to ask).
         ValueError: the answer is not JSON.
     """
+    line = json.dumps(request or {"request": "status"}).encode() + b"\n"
     with socket.socket(socket.AF_UNIX, socket.SOCK_STREAM) as sock:
         sock.settimeout(timeout)
         sock.connect(str(path))
-        sock.sendall(b'{"request": "status"}\n')
+        sock.sendall(line)
         chunks = []
         while chunk := sock.recv(65536):
             chunks.append(chunk)
@@ -57,28 +60,37 @@ def query_status(path: Path, timeout: float = 3.0) -> dict[str, Any]:
     return answer
 
 
-def run(args: argparse.Namespace) -> int:
-    """Print the status (text or JSON); 1 when no service answers."""
-    from rovapp.ops.status import format_status, socket_candidates
+def ask_service(
+    socket_path: Path | None, timeout: float, request: dict[str, Any] | None = None
+) -> dict[str, Any] | None:
+    """The first answer from the given socket or the usual places; ``None`` (said why) if none."""
+    from rovapp.ops.status import socket_candidates
 
-    paths = [args.socket] if args.socket is not None else socket_candidates()
+    paths = [socket_path] if socket_path is not None else socket_candidates()
     problems = []
     for path in paths:
         try:
-            answer = query_status(path, args.timeout)
+            return query_status(path, timeout, request)
         except PermissionError:
             problems.append(f"{path}: permission denied (run as the rovapp user or with sudo)")
-            continue
         except (OSError, ValueError) as exc:
-            if args.socket is not None or path.exists():
+            if socket_path is not None or path.exists():
                 problems.append(f"{path}: {exc}")
-            continue
-        if args.json:
-            json.dump(answer, sys.stdout, indent=2, sort_keys=True)
-            print()
-        else:
-            sys.stdout.write(format_status(answer))
-        return 0 if "error" not in answer else 1
     tried = "; ".join(problems) or "no status socket found at " + ", ".join(map(str, paths))
     print(f"rovapp: no running service answered: {tried}", file=sys.stderr)
-    return 1
+    return None
+
+
+def run(args: argparse.Namespace) -> int:
+    """Print the status (text or JSON); 1 when no service answers."""
+    from rovapp.ops.status import format_status
+
+    answer = ask_service(args.socket, args.timeout)
+    if answer is None:
+        return 1
+    if args.json:
+        json.dump(answer, sys.stdout, indent=2, sort_keys=True)
+        print()
+    else:
+        sys.stdout.write(format_status(answer))
+    return 0 if "error" not in answer else 1

@@ -9,6 +9,7 @@ the bytes travel through in-memory datagram pairs instead of sockets, and time i
 from __future__ import annotations
 
 import asyncio
+import dataclasses
 import math
 import random
 import selectors
@@ -16,7 +17,7 @@ import time
 import weakref
 from collections.abc import Callable, Coroutine, Mapping
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any, TypeVar
+from typing import TYPE_CHECKING, Any, Literal, TypeVar
 
 from rovapp.app import App
 from rovapp.bus import Bus
@@ -215,6 +216,8 @@ async def run_lockstep(
     on_step: Callable[[float, SimRunner, App], None] | None = None,
     stop: asyncio.Event | None = None,
     keep_trace: bool = True,
+    start: Literal["operator", "immediate"] | None = "immediate",
+    services: Mapping[str, object] | None = None,
 ) -> DemoResult:
     """Run the mission of ``loaded`` against the simulator of ``loaded.root.sim`` in lockstep.
 
@@ -223,15 +226,24 @@ async def run_lockstep(
         max_sim_s: stop (as on SIGTERM) once this much simulated time has passed.
         step_s: how much virtual time each advance covers (every deadline inside it is still
             honoured in order; this only sets how often ``on_step`` runs).
-        on_step: called after each advance — tests inject faults or stop requests here.
+        on_step: called after each advance — tests inject faults or stop requests here (an
+            operator script runs as its own task beside the run, on ``app.clock``: commands
+            wait for ACKs and HEARTBEATs, which need time to move).
         stop: set it to stop the app as SIGTERM would (the default: a private event).
         keep_trace: run the :class:`TraceSampler`. False for soaks: the trace grows with the
             run and would hide the app's own memory use; the result's trace is then empty, and
             so are the summary's figures computed from it (circuits, corners, RMSEs, accuracy).
+        start: ``[app] start`` for this run: ``"immediate"`` (default: the mission starts as
+            soon as the app is ready, as the demo always does), ``"operator"`` (idle until a
+            START, e.g. from ``on_step``), ``None``: as the config says.
+        services: extra shared objects for :func:`~rovapp.compose.build_parts`.
 
     With ``[ops.recording] enabled``, the bus is recorded to MCAP as under ``rovapp run``,
     including the simulator's ground truth (``Topics.GROUND_TRUTH``) the vehicle link receives.
     """
+    if start is not None and loaded.root.app.start != start:
+        app_cfg = loaded.root.app.model_copy(update={"start": start})
+        loaded = dataclasses.replace(loaded, root=loaded.root.model_copy(update={"app": app_cfg}))
     root = loaded.root
     clock = VirtualClock()
     runner = SimRunner(root.sim, clock, endpoints=root.sim.endpoints, serve=False)
@@ -245,7 +257,8 @@ async def run_lockstep(
     if runner.ping1d_forward is not None and ep.ping1d_forward_port is not None:
         forward = _uri("udp", ep.bind_address, ep.ping1d_forward_port)
         ends[forward] = lambda: runner.memory_link("ping1d_forward")
-    services: dict[str, object] = {
+    shared: dict[str, object] = {
+        **(services or {}),
         "vehicle.transport": runner.memory_link("mavlink"),
         LINK_OPENER_SERVICE: datagram_opener(ends),
     }
@@ -261,7 +274,7 @@ async def run_lockstep(
         advance = clock.advance
     bus = Bus(clock)
     recorder = _recorder(loaded, bus, clock)  # before the parts: it records from the first message
-    parts = build_parts(loaded, bus, clock, services)
+    parts = build_parts(loaded, bus, clock, shared)
     for service in parts.control:
         prepare = getattr(service, "prepare", None)
         if prepare is not None:

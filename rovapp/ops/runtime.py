@@ -23,11 +23,14 @@ from typing import Any
 from rovapp.app import App, Service
 from rovapp.bus import Bus, Topic
 from rovapp.clock import Clock, next_tick
+from rovapp.lifecycle.states import CommandRelay
 from rovapp.logs import get_logger
+from rovapp.messages import Topics
 from rovapp.ops.config import OpsConfig
 from rovapp.ops.notify import Notifier
 from rovapp.ops.status import StatusServer, default_socket_path, status_snapshot
 from rovapp.ops.watchdog import WatchdogPinger
+from rovapp.wakeup import Wakeup
 
 __all__ = ["Ops", "build_ops", "run_with_ops", "summary_line"]
 
@@ -47,6 +50,9 @@ class Ops:
     watchdog: WatchdogPinger
     services: list[Service] = field(default_factory=list)
     status_period_s: float = 10.0
+    #: Where the status socket (``rovapp mission``) and the console send operator commands;
+    #: point ``commands.target`` at the lifecycle controller once the app is built.
+    commands: CommandRelay | None = None
 
 
 def build_ops(
@@ -76,9 +82,10 @@ def build_ops(
     """
     notifier = notifier if notifier is not None else Notifier.from_environ(environ)
     services: list[Service] = []
+    commands = CommandRelay(clock)
     if config.status.enabled:
         path = default_socket_path(config.status.socket, environ)
-        services.append(StatusServer(bus, clock, path, mission_topic))
+        services.append(StatusServer(bus, clock, path, mission_topic, commands=commands))
     topics = [*extra_topics, *([mission_topic] if mission_topic is not None else [])]
     if config.recording.enabled:
         from rovapp.ops.recorder import Recorder, recording_directory  # noqa: PLC0415 - mcap only when used
@@ -89,17 +96,27 @@ def build_ops(
         from rovapp.ops.live import LiveView  # noqa: PLC0415 - foxglove only when used
 
         services.append(LiveView(bus, clock, config.live, extra_topics=topics))
-    return Ops(notifier, WatchdogPinger(notifier, clock), services, config.status.status_period_s)
+    return Ops(
+        notifier,
+        WatchdogPinger(notifier, clock),
+        services,
+        config.status.status_period_s,
+        commands,
+    )
 
 
 def summary_line(snapshot: Mapping[str, Any]) -> str:
-    """A one-line status for ``systemctl status`` (``STATUS=``)."""
+    """A one-line status for ``systemctl status`` (``STATUS=``): the lifecycle state first."""
     sensors = snapshot.get("sensors") or {}
     ok = sum(1 for s in sensors.values() if s.get("state") == "ok")
     active = ",".join(snapshot.get("behaviours", {}).get("active") or []) or "none"
     armed = snapshot.get("armed")
+    life = snapshot.get("lifecycle") or {}
+    state = str(life.get("state") or "running")
+    if state == "idle":
+        state = "idle, waiting for START"
     return (
-        f"running: mode {snapshot.get('mode') or '?'}, "
+        f"{state}: mode {snapshot.get('mode') or '?'}, "
         f"{'armed' if armed else 'disarmed' if armed is not None else 'no heartbeat'}, "
         f"sensors ok {ok}/{len(sensors)}, active {active}"
     )
@@ -116,14 +133,25 @@ async def _announce(app: App, stop: asyncio.Event, ops: Ops, status: StatusServe
         stopped.cancel()
     if stop.is_set():
         return
-    ops.notifier.ready("running")
     clock = app.clock
-    while True:
-        await clock.sleep_until(next_tick(clock.now(), ops.status_period_s))
+
+    def line() -> str:
         snap = (
             status.snapshot() if status is not None else status_snapshot(app.bus, clock, {}, None)
         )
-        ops.notifier.status(summary_line(snap))
+        return summary_line(snap)
+
+    ops.notifier.ready(line())
+    # Every lifecycle change shows at once (an operator watching `systemctl status`), else a
+    # summary every status_period_s.
+    wake = Wakeup(clock)
+    watch = app.bus.watch((Topics.LIFECYCLE.name,), wake.set)
+    try:
+        while True:
+            await wake.wait_until(next_tick(clock.now(), ops.status_period_s))
+            ops.notifier.status(line())
+    finally:
+        watch.close()
 
 
 async def run_with_ops(app: App, stop: asyncio.Event, ops: Ops) -> int:

@@ -1,8 +1,11 @@
 """The status server: answers ``rovapp status`` over a unix socket, from the bus alone.
 
-Protocol: the client connects, sends one JSON line (``{"request": "status"}``), and reads one JSON
-line back; then the server closes the connection. The socket lives in the service's runtime
-directory with mode 0600, so only the service user (and root) may ask.
+Protocol: the client connects, sends one JSON line, and reads one JSON line back; then the server
+closes the connection. ``{"request": "status"}`` answers the snapshot below;
+``{"request": "command", "command": "start"}`` (start, pause, resume, abort, stop, pilot) is
+passed to the lifecycle's command service, logged with the asking process's uid (SO_PEERCRED),
+and answered with its :class:`~rovapp.messages.CommandAnswer`. The socket lives in the service's
+runtime directory with mode 0600, so only the service user (and root) may ask.
 
 Everything in the answer comes from bus topics — vehicle status, sensor health records, the
 arbiter's debug record and the mission topic when there is one — plus the bus's own per-topic
@@ -17,12 +20,14 @@ import json
 import os
 import socket
 import stat
+import struct
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
 from rovapp.bus import Bus, Topic
 from rovapp.clock import Clock
+from rovapp.lifecycle.states import CommandService
 from rovapp.logs import get_logger
 from rovapp.messages import SensorHealth, Topics
 from rovapp.ops.encoding import to_jsonable
@@ -73,6 +78,7 @@ def status_snapshot(
     health: Mapping[str, tuple[float, SensorHealth]],
     mission_topic: Topic[Any] | None = None,
     active_threshold: float = 1e-6,
+    lifecycle: Mapping[str, object] | None = None,
 ) -> dict[str, Any]:
     """The status answer, built from the bus.
 
@@ -82,6 +88,7 @@ def status_snapshot(
         health: the newest health record per sensor and when it arrived.
         mission_topic: the mission progress topic, if the app has one.
         active_threshold: activations above this count as an active behaviour.
+        lifecycle: the command service's snapshot (state, allowed commands, ...), if any.
     """
     now = clock.now()
     vehicle = bus.last(Topics.VEHICLE)
@@ -98,6 +105,7 @@ def status_snapshot(
         "version": PROTOCOL_VERSION,
         "time": now,
         "pid": os.getpid(),
+        "lifecycle": to_jsonable(dict(lifecycle)) if lifecycle is not None else None,
         "mode": vehicle.mode if vehicle is not None else None,
         "armed": vehicle.armed if vehicle is not None else None,
         "vehicle": None
@@ -134,7 +142,11 @@ def _fmt(value: Any, unit: str = "", digits: int = 2) -> str:
 def format_status(data: Mapping[str, Any]) -> str:
     """The answer as text for a terminal."""
     armed = data.get("armed")
+    life = data.get("lifecycle") or {}
     lines = [
+        f"mission state: {life.get('state', '-')}"
+        + (f" ({life['reason']})" if life.get("reason") else "")
+        + (f"   allowed: {', '.join(life.get('allowed') or []) or 'none'}" if life else ""),
         f"mode: {data.get('mode') or 'unknown'}   armed: "
         + ("-" if armed is None else "yes" if armed else "no")
         + (
@@ -186,6 +198,17 @@ def format_status(data: Mapping[str, Any]) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _peer(writer: asyncio.StreamWriter) -> str:
+    """``uid N`` of the process at the other end of the unix socket (SO_PEERCRED)."""
+    sock = writer.get_extra_info("socket")
+    try:
+        creds = sock.getsockopt(socket.SOL_SOCKET, socket.SO_PEERCRED, struct.calcsize("3i"))
+        _pid, uid, _gid = struct.unpack("3i", creds)
+    except (OSError, AttributeError):
+        return "uid ?"
+    return f"uid {uid}"
+
+
 class StatusServer:
     """Service: serves :func:`status_snapshot` on a unix socket (mode 0600).
 
@@ -195,6 +218,7 @@ class StatusServer:
         path: the socket path (its directory is created 0700 if missing).
         mission_topic: the mission progress topic, once the app has one.
         log: a logger (default ``ops.status``).
+        commands: the operator command service (``rovapp mission``); ``None``: refused.
     """
 
     name = "ops.status"
@@ -206,8 +230,10 @@ class StatusServer:
         path: Path,
         mission_topic: Topic[Any] | None = None,
         log: Any = None,
+        commands: CommandService | None = None,
     ) -> None:
         self._bus = bus
+        self.commands = commands
         self._clock = clock
         self.path = path
         self.mission_topic = mission_topic
@@ -220,7 +246,10 @@ class StatusServer:
     def snapshot(self) -> dict[str, Any]:
         """The current answer."""
         self._drain()
-        return status_snapshot(self._bus, self._clock, self.health, self.mission_topic)
+        life = self.commands.snapshot() if self.commands is not None else None
+        return status_snapshot(
+            self._bus, self._clock, self.health, self.mission_topic, lifecycle=life
+        )
 
     def _drain(self) -> None:
         while (record := self._health_sub.poll()) is not None:
@@ -251,10 +280,14 @@ class StatusServer:
             async with asyncio.timeout(2.0):  # a client that never sends must not pin a task
                 line = await reader.readline()
             request = json.loads(line[:_MAX_REQUEST] or b"{}")
-            if not isinstance(request, dict) or request.get("request", "status") != "status":
-                answer: dict[str, Any] = {"error": f"unknown request {request!r}"}
-            else:
+            kind = request.get("request", "status") if isinstance(request, dict) else None
+            answer: dict[str, Any]
+            if kind == "status":
                 answer = self.snapshot()
+            elif kind == "command" and isinstance(request.get("command"), str):
+                answer = await self._command(str(request["command"]), _peer(writer))
+            else:
+                answer = {"error": f"unknown request {request!r}"}
             writer.write(json.dumps(answer, allow_nan=False).encode() + b"\n")
             await writer.drain()
             self.served += 1
@@ -264,6 +297,13 @@ class StatusServer:
             writer.close()
             with contextlib.suppress(ConnectionError):
                 await writer.wait_closed()
+
+    async def _command(self, command: str, who: str) -> dict[str, Any]:
+        if self.commands is None:
+            return {"error": "this service takes no commands"}
+        answer = await self.commands.submit(command, who)
+        result: dict[str, Any] = to_jsonable(answer)
+        return result
 
     async def run(self, ready: asyncio.Event) -> None:
         """Serve until cancelled; the socket file is removed on the way out."""

@@ -67,7 +67,7 @@ class FakeMission:
 class RecordingWriter:
     """An output writer that keeps what it was asked to send."""
 
-    sent: list[FusedCommand | None] = field(default_factory=list)
+    sent: list[FusedCommand | str | None] = field(default_factory=list)
 
     async def write(self, cmd: FusedCommand) -> None:
         """Record ``cmd``."""
@@ -76,3 +76,7 @@ class RecordingWriter:
     async def neutral(self) -> None:
         """Record neutral as ``None``."""
         self.sent.append(None)
+
+    async def release(self) -> None:
+        """Record a release as the string ``"release"``."""
+        self.sent.append("release")

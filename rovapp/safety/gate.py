@@ -52,3 +52,7 @@ class SafetyGate:
     async def neutral(self) -> None:
         """Neutral always passes: it is the safe state."""
         await self.inner.neutral()
+
+    async def release(self) -> None:
+        """A release always passes: rovapp hands the channels back (the pilot takes over)."""
+        await self.inner.release()

@@ -22,6 +22,7 @@ from __future__ import annotations
 import asyncio
 import math
 from collections import Counter, deque
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, Protocol
 
@@ -32,7 +33,7 @@ from rovapp.messages import FailsafeEvent, SafetyStatus, SensorHealth, Topics
 from rovapp.safety.config import FaultRule, Reaction, SafetyConfig
 from rovapp.safety.gate import GateMode, SafetyGate
 from rovapp.safety.thrusters import ThrusterWatch
-from rovapp.safety.watch import SensorWatch, leak_reported
+from rovapp.safety.watch import RebootWatch, SensorWatch, leak_reported
 from rovapp.vehicle.session import AutopilotState
 
 __all__ = [
@@ -62,6 +63,12 @@ _EVENTS_KEPT = 1000
 SUPERVISOR_TELEMETRY = frozenset({"SYS_STATUS", "ATTITUDE", "SERVO_OUTPUT_RAW"})
 _HEALTH_NAMES = {"compass": "heading"}
 _HEADINGS_KEPT = 4096
+
+
+def _always() -> bool:
+    return True
+
+
 #: The Ping1D's wall-check hysteresis: no phantom to ride through (it reports nothing inside
 #: its blind zone), and its normal readings sit just above the sonar's wider band.
 _PING1D_HYSTERESIS_M = 0.05
@@ -139,6 +146,14 @@ class SafetySupervisor:
         mission: the mission, or ``None`` to leave mission control out.
         flight_mode: the mode the app set (``[app] flight_mode``); ``None``: not checked.
         log: a structlog logger.
+        reboot_gap_s: a HEARTBEAT gap that, before a disarm or mode change, means a reboot.
+
+    Faults are judged all the time, but acted on only while :attr:`engaged` says rovapp
+    commands the vehicle (the lifecycle sets it): idle, or with the pilot at the sticks, a
+    fault is reported (events, status, START refused) and neither latches nor disarms.
+    A disarm or mode change rovapp did not ask for is an ``autopilot_reset`` only after a
+    reboot sign (:class:`~rovapp.safety.watch.RebootWatch`); without one it is the pilot's
+    doing, and the lifecycle yields to them.
     """
 
     name = "safety"
@@ -155,6 +170,7 @@ class SafetySupervisor:
         mission: MissionControl | None,
         flight_mode: str | None,
         log: Any = None,
+        reboot_gap_s: float = 1.6,
     ) -> None:
         self.config = config
         self.bus = bus
@@ -181,6 +197,9 @@ class SafetySupervisor:
         self._headings: deque[tuple[float, float]] = deque(maxlen=_HEADINGS_KEPT)
         self._last_status = -math.inf
         self._disarm_task: asyncio.Task[None] | None = None
+        self._reboot = RebootWatch(reboot_gap_s)
+        #: Whether rovapp commands the vehicle now (the lifecycle replaces it).
+        self.engaged: Callable[[], bool] = _always
 
     # -- service ------------------------------------------------------------------------------
     async def run(self, ready: asyncio.Event) -> None:
@@ -269,8 +288,12 @@ class SafetySupervisor:
                 if name == "telemetry":
                     if msg.name == "SYS_STATUS":
                         self._leak = leak_reported(msg.fields)
-                    elif self.thrusters is not None and msg.name == "ATTITUDE":
-                        self.thrusters.offer_attitude(msg.fields, msg.stamp)
+                    elif msg.name == "ATTITUDE":
+                        boot_ms = msg.fields.get("time_boot_ms")
+                        if boot_ms is not None:
+                            self._reboot.boot_time(boot_ms, msg.stamp)
+                        if self.thrusters is not None:
+                            self.thrusters.offer_attitude(msg.fields, msg.stamp)
                     elif self.thrusters is not None and msg.name == "SERVO_OUTPUT_RAW":
                         self.thrusters.offer_servo(msg.fields, msg.stamp)
                     continue
@@ -317,19 +340,28 @@ class SafetySupervisor:
         state = self.link.autopilot
         if state is None or not up:
             return
+        self._reboot.heartbeat(state.stamp)
+        wrong_mode = self.flight_mode is not None and state.mode != self.flight_mode
         if state.armed:
             self._seen_armed = True
-        if not self._seen_armed or self._we_stopped():
+            if not wrong_mode:
+                self._reboot.clear(state.stamp)  # as rovapp left it: earlier signs explained
+        if not self._seen_armed or self._we_stopped() or not self.engaged():
+            return
+        # Without a reboot sign the pilot did it: the lifecycle yields, nothing to judge here.
+        if not self._reboot.rebooted:
             return
         if not state.armed:
             found[("autopilot_reset", "autopilot")] = (
                 r.autopilot_reset,
-                f"disarmed behind our back (mode {state.mode}, status {state.system_status})",
+                f"disarmed after a reboot ({self._reboot.sign}; mode {state.mode}, "
+                f"status {state.system_status})",
             )
-        elif self.flight_mode is not None and state.mode != self.flight_mode:
+        elif wrong_mode:
             found[("autopilot_reset", "autopilot")] = (
                 r.autopilot_reset,
-                f"mode {state.mode}, expected {self.flight_mode}",
+                f"mode {state.mode} after a reboot ({self._reboot.sign}), "
+                f"expected {self.flight_mode}",
             )
 
     def _check_limits(
@@ -422,8 +454,10 @@ class SafetySupervisor:
                 self.counts[key[0]] += 1
                 self._event(self.active[key], True, now)
                 changed = True
-                if _SEVERITY[rule.reaction] > _SEVERITY[self.latched] and (
-                    rule.reaction in _LATCHING
+                if (
+                    _SEVERITY[rule.reaction] > _SEVERITY[self.latched]
+                    and rule.reaction in _LATCHING
+                    and self.engaged()
                 ):
                     self.latched = rule.reaction
             else:
@@ -468,7 +502,20 @@ class SafetySupervisor:
         )
         return max(current, self.latched, key=_SEVERITY.__getitem__)
 
+    def clear_latch(self) -> None:
+        """Forget the latched reaction (an operator STOP: the run it ended is over).
+
+        Faults still active stay active, and START refuses while any is.
+        """
+        self.latched = Reaction.NONE
+        if self._disarm_task is not None and self._disarm_task.done():
+            self._disarm_task = None
+
     def _apply(self, now: float) -> None:
+        if not self.engaged():
+            # rovapp sends nothing: reported, not acted on (no disarm under a pilot's hands)
+            self.gate.mode = GateMode.PASS
+            return
         reaction = self.reaction()
         held = any(f.rule.reaction is Reaction.PAUSE_HOLD for f in self.active.values())
         if reaction is Reaction.DISARM:

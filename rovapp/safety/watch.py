@@ -11,7 +11,7 @@ from collections.abc import Mapping
 
 from rovapp.safety.config import SensorWatchConfig
 
-__all__ = ["LEAK_BIT", "SensorWatch", "leak_reported", "reading_value"]
+__all__ = ["LEAK_BIT", "RebootWatch", "SensorWatch", "leak_reported", "reading_value"]
 
 #: ``MAV_SYS_STATUS_SENSOR_LEAK`` of the ``*_extended`` SYS_STATUS fields (rov-domain.md §1.9).
 LEAK_BIT = 2
@@ -105,3 +105,58 @@ def leak_reported(fields: Mapping[str, float]) -> bool:
     enabled = int(fields.get("onboard_control_sensors_enabled_extended", 0))
     health = int(fields.get("onboard_control_sensors_health_extended", 0))
     return bool(enabled & LEAK_BIT) and not health & LEAK_BIT
+
+
+class RebootWatch:
+    """Tells an autopilot reboot from a pilot's disarm or mode change.
+
+    A rebooted ArduSub comes back disarmed in MANUAL, like a vehicle the pilot disarmed and
+    switched; what differs is the way there: the reboot silences the HEARTBEAT for a while
+    (the 1 Hz beat leaves a gap of at least ``gap_s``) and restarts the autopilot's boot clock
+    (``time_boot_ms`` of ATTITUDE falls). Either sign, until a HEARTBEAT *after* it shows the
+    vehicle as rovapp left it (:meth:`clear`), makes :attr:`rebooted` true.
+
+    Args:
+        gap_s: a HEARTBEAT gap at least this long counts as a reboot (``[app.takeover]
+            reboot_gap_s``).
+    """
+
+    def __init__(self, gap_s: float) -> None:
+        self.gap_s = gap_s
+        self._beat: float | None = None
+        self._boot_ms: float | None = None
+        self._sign_at = -math.inf
+        #: What was seen, or empty: ``"heartbeat gap 2.0 s"``, ``"boot time went back"``.
+        self.sign = ""
+
+    @property
+    def rebooted(self) -> bool:
+        """True once a reboot sign was seen and not cleared since."""
+        return bool(self.sign)
+
+    def clear(self, stamp: float = math.inf) -> None:
+        """Forget the signs up to ``stamp`` (default: all).
+
+        Called when a HEARTBEAT stamped ``stamp`` shows the vehicle as rovapp left it: earlier
+        signs explained nothing.
+        """
+        if self._sign_at <= stamp:
+            self.sign = ""
+
+    def _seen(self, sign: str, stamp: float) -> None:
+        self.sign, self._sign_at = sign, stamp
+
+    def heartbeat(self, stamp: float) -> None:
+        """Offer the stamp of the latest autopilot HEARTBEAT (repeats are ignored)."""
+        last = self._beat
+        if last is not None and stamp > last and stamp - last >= self.gap_s:
+            self._seen(f"heartbeat gap {stamp - last:.1f} s", stamp)
+        if last is None or stamp > last:
+            self._beat = stamp
+
+    def boot_time(self, time_boot_ms: float, stamp: float) -> None:
+        """Offer the autopilot's boot clock (ATTITUDE ``time_boot_ms``) received at ``stamp``."""
+        last = self._boot_ms
+        if last is not None and time_boot_ms + 1000.0 < last:
+            self._seen("boot time went back", stamp)
+        self._boot_ms = time_boot_ms

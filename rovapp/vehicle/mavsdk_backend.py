@@ -235,3 +235,7 @@ class ManualControlWriter:
         """Centred sticks (z = 0.5 is ArduSub's neutral throttle)."""
         self.last = (0.0, 0.0, 0.5, 0.0)
         await self._link.manual_control(*self.last)
+
+    async def release(self) -> None:
+        """MANUAL_CONTROL has no release: one centred frame, then silence (the pilot's wins)."""
+        await self.neutral()

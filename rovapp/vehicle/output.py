@@ -7,7 +7,14 @@ quiet. Each frame carries the newest command if it is younger than ``watchdog_s`
 neutral (a dead arbiter can never leave the vehicle running on its last command).
 
 However the task ends — normal stop, an exception anywhere in the loop, cancellation, or loss of
-the autopilot's HEARTBEAT — it sends ``stop_neutral_frames`` neutral frames and then disarms.
+the autopilot's HEARTBEAT — it sends ``stop_neutral_frames`` neutral frames and then disarms,
+*if it was commanding the vehicle*. Its :class:`OutputMode` says whether it is: ``off`` sends
+nothing at all (the service is idle, or the pilot has the vehicle: rovapp must not hold the
+channels, nor disarm a vehicle someone else drives), ``neutral`` sends centred sticks every
+period (a paused mission), ``drive`` the newest command. Leaving ``neutral``/``drive`` for
+``off`` sends one frame that *releases* the driven channels (MAVLink: 0 on channels 1-8, 65534
+above), so the autopilot stops applying rovapp's last values at once instead of after
+RC_OVERRIDE_TIME.
 
 The neutral frames are written before the stop sequence's first suspension point, so even a
 second cancellation arriving during the stop cannot prevent them from leaving (UDP and in-memory
@@ -18,6 +25,8 @@ from __future__ import annotations
 
 import asyncio
 import math
+from collections.abc import Callable, Sequence
+from enum import StrEnum
 from typing import Any, Protocol
 
 import structlog
@@ -34,20 +43,37 @@ from rovapp.wakeup import Wakeup
 __all__ = [
     "ARDUSUB_SIGN",
     "NEUTRAL_PWM",
+    "RELEASE_HIGH",
+    "RELEASE_LOW",
     "UNTOUCHED",
     "OutputLink",
+    "OutputMode",
     "OutputStage",
     "OutputWriter",
     "RcOverrideWriter",
     "command_to_channels",
     "dof_pwm",
+    "driven_channels",
     "neutral_channels",
+    "release_channels",
 ]
 
 #: PWM of a centred stick / stopped thruster, µs.
 NEUTRAL_PWM = 1500
 #: RC_CHANNELS_OVERRIDE value meaning "leave this channel alone".
 UNTOUCHED = 65535
+#: RC_CHANNELS_OVERRIDE values that release a channel back to the RC input: 0 on channels 1-8,
+#: 65534 on 9-18 (where 0 means "ignore": the asymmetry is MAVLink's, common.xml).
+RELEASE_LOW = 0
+RELEASE_HIGH = 65534
+
+
+class OutputMode(StrEnum):
+    """What the output stage sends (see the module docstring)."""
+
+    OFF = "off"
+    NEUTRAL = "neutral"
+    DRIVE = "drive"
 
 
 #: Sign from the body-frame command (FRD: +surge forward, +sway right, +heave *down*, +yaw
@@ -69,6 +95,19 @@ def dof_pwm(value: float, dof: DofOutputConfig, cfg: OutputConfig, sign: int = 1
 
 def _dofs(cfg: OutputConfig) -> tuple[tuple[str, DofOutputConfig], ...]:
     return (("surge", cfg.surge), ("sway", cfg.sway), ("heave", cfg.heave), ("yaw", cfg.yaw))
+
+
+def driven_channels(cfg: OutputConfig) -> dict[str, int]:
+    """The RC channel (1-based) of each driven DOF: surge, sway, heave, yaw."""
+    return {name: dof.channel for name, dof in _dofs(cfg)}
+
+
+def release_channels(cfg: OutputConfig) -> list[int]:
+    """18 override values that release the driven channels and leave the rest alone."""
+    channels = [UNTOUCHED] * 18
+    for _, dof in _dofs(cfg):
+        channels[dof.channel - 1] = RELEASE_LOW if dof.channel <= 8 else RELEASE_HIGH
+    return channels
 
 
 def neutral_channels(cfg: OutputConfig) -> list[int]:
@@ -127,25 +166,51 @@ class OutputWriter(Protocol):
         """Send the frames that stop every thruster."""
         ...
 
+    async def release(self) -> None:
+        """Send the frame that hands the channels back (rovapp stops commanding)."""
+        ...
+
 
 class RcOverrideWriter:
-    """The standard writer: RC_CHANNELS_OVERRIDE from the GCS sysid; ArduSub does the mixing."""
+    """The standard writer: RC_CHANNELS_OVERRIDE from the GCS sysid; ArduSub does the mixing.
 
-    def __init__(self, link: VehicleLink, cfg: OutputConfig) -> None:
+    Args:
+        link: the pymavlink link.
+        cfg: the channel map and clamps.
+        listener: called with the 18 values of every frame sent (the pilot-takeover watch
+            compares them with what the autopilot reports in RC_CHANNELS).
+    """
+
+    def __init__(
+        self,
+        link: VehicleLink,
+        cfg: OutputConfig,
+        listener: Callable[[Sequence[int]], None] | None = None,
+    ) -> None:
         self._link = link
         self._cfg = cfg
         self._neutral = neutral_channels(cfg)
+        self._release = release_channels(cfg)
         self.last: list[int] = list(self._neutral)
+        self.listener = listener
+
+    async def _send(self, channels: list[int]) -> None:
+        self.last = channels
+        await self._link.send_rc_override(channels)
+        if self.listener is not None:
+            self.listener(channels)
 
     async def write(self, cmd: FusedCommand) -> None:
         """Send the override for ``cmd``."""
-        self.last = command_to_channels(cmd, self._cfg)
-        await self._link.send_rc_override(self.last)
+        await self._send(command_to_channels(cmd, self._cfg))
 
     async def neutral(self) -> None:
         """Send 1500 on the driven channels."""
-        self.last = list(self._neutral)
-        await self._link.send_rc_override(self.last)
+        await self._send(list(self._neutral))
+
+    async def release(self) -> None:
+        """Release the driven channels (0 / 65534), leave the others alone."""
+        await self._send(list(self._release))
 
 
 class OutputStage:
@@ -158,6 +223,7 @@ class OutputStage:
         config: rates, clamps, channel map.
         writer: how commands become frames (default :class:`RcOverrideWriter`).
         log: a structlog logger.
+        mode: what to send from the start (``off`` for a service that waits for an operator).
     """
 
     def __init__(
@@ -169,6 +235,7 @@ class OutputStage:
         *,
         writer: OutputWriter | None = None,
         log: Any = None,
+        mode: OutputMode = OutputMode.DRIVE,
     ) -> None:
         self.link = link
         self.bus = bus
@@ -185,7 +252,13 @@ class OutputStage:
         self.command_frames = 0
         self.neutral_frames = 0
         self.watchdog_trips = 0
+        #: Release frames sent (each hand-over of the channels).
+        self.releases = 0
         self.stopped_because: str | None = None
+        self._mode = mode
+        self._quiet_until = -math.inf
+        #: Frames held back at the pilot-takeover watch's request.
+        self.held_back = 0
         self._stop = asyncio.Event()
         self._wake: Wakeup | None = None
         self._latched = False
@@ -200,6 +273,40 @@ class OutputStage:
             self._wake.set()
 
     @property
+    def mode(self) -> OutputMode:
+        """What the stage sends now."""
+        return self._mode
+
+    async def set_mode(self, mode: OutputMode) -> None:
+        """Switch what the stage sends; the next frame (or the release) leaves at once.
+
+        ``off`` after ``neutral``/``drive`` sends one release frame before returning.
+        ``drive`` or ``neutral`` also clears the neutral latch of an earlier :meth:`safe_stop`:
+        only the lifecycle's START/RESUME asks for them, after its own checks.
+        """
+        previous, self._mode = self._mode, mode
+        if mode is OutputMode.OFF:
+            if previous is not OutputMode.OFF:
+                self.releases += 1
+                self.log.info("output released", previous=previous.value)
+                await self.writer.release()
+        else:
+            if previous is OutputMode.OFF:
+                self.log.info("output engaged", mode=mode.value)
+            self._latched = False
+            self._disarmed = False
+        if self._wake is not None:
+            self._wake.set()
+
+    def hold_back(self, until: float) -> None:
+        """Send no frame before ``until`` (clock time): the autopilot keeps our last values.
+
+        The pilot-takeover watch asks for it while it waits for a suspected pilot's input to
+        show alone in RC_CHANNELS; it is kept well under RC_OVERRIDE_TIME.
+        """
+        self._quiet_until = until
+
+    @property
     def latched(self) -> bool:
         """True once :meth:`safe_stop` ran: every later cycle sends neutral, whatever comes."""
         return self._latched
@@ -211,7 +318,18 @@ class OutputStage:
         its own exit then skips the disarm if this one succeeded.
         """
         self._latched = True
-        await self._safe_stop("safe_stop() called")
+        await self._stop_sequence("safe_stop() called")
+
+    async def shutdown(self) -> None:
+        """The app's exit: :meth:`safe_stop` while commanding; idle or the pilot's: nothing.
+
+        Neutral frames would hold the channels for RC_OVERRIDE_TIME and a disarm would stop a
+        pilot who drives the vehicle: rovapp leaves alone what it does not command.
+        """
+        if self._mode is OutputMode.OFF:
+            self.log.info("output stopping: not engaged, nothing sent", reason="app shutdown")
+            return
+        await self.safe_stop()
 
     def _fresh(self, cmd: FusedCommand | None, now: float) -> bool:
         return cmd is not None and 0.0 <= now - cmd.stamp <= self.config.watchdog_s
@@ -243,19 +361,25 @@ class OutputStage:
                     raise VehicleLinkLostError("autopilot HEARTBEAT lost; sent neutral and disarm")
                 now = self.clock.now()
                 cmd = sub.peek()
-                fresh = self._fresh(cmd, now) and not self._latched
-                if fresh and cmd is not None:
+                mode = self._mode
+                fresh = mode is OutputMode.DRIVE and self._fresh(cmd, now) and not self._latched
+                if mode is OutputMode.OFF:
+                    fresh = False  # nothing sent: someone else has the channels, or nobody
+                elif now < self._quiet_until:
+                    self.held_back += 1  # a suspected pilot: let their input show alone
+                elif fresh and cmd is not None:
                     await self.writer.write(cmd)
+                    self.frames += 1
                 else:
-                    if fresh_before:
+                    if fresh_before and mode is OutputMode.DRIVE:
                         self.watchdog_trips += 1
                         self.log.warning(
                             "no fresh command: neutral", deadline_s=self.config.watchdog_s
                         )
                     await self.writer.neutral()
                     self.neutral_frames += 1
+                    self.frames += 1
                 fresh_before = fresh
-                self.frames += 1
                 # The next command, or one period without one (keep-alive / watchdog check).
                 if await wake.wait_until(self.clock.now() + period):
                     self.command_frames += 1
@@ -275,6 +399,14 @@ class OutputStage:
             await self._safe_stop(reason)
 
     async def _safe_stop(self, reason: str) -> None:
+        if self._mode is OutputMode.OFF and (not self._latched or self._disarmed):
+            # Not commanding: the vehicle is idle, or the pilot drives it. Holding the channels
+            # at neutral (for RC_OVERRIDE_TIME) or disarming would take it from them.
+            self.log.info("output stopping: not engaged, nothing sent", reason=reason)
+            return
+        await self._stop_sequence(reason)
+
+    async def _stop_sequence(self, reason: str) -> None:
         self.log.warning("output stopping: neutral, then disarm", reason=reason)
         try:
             # Back to back: every frame is out before the first suspension point (UDP and memory

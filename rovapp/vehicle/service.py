@@ -22,7 +22,7 @@ from rovapp.clock import Clock
 from rovapp.vehicle.config import VehicleConfig
 from rovapp.vehicle.link import VehicleLink
 from rovapp.vehicle.mavsdk_backend import ManualControlWriter, MavsdkLink
-from rovapp.vehicle.output import OutputStage, OutputWriter, RcOverrideWriter
+from rovapp.vehicle.output import OutputMode, OutputStage, OutputWriter, RcOverrideWriter
 from rovapp.vehicle.thrusters import MotorTestWriter
 from rovapp.vehicle.transports import Transport
 
@@ -56,6 +56,7 @@ def make_output_stage(
     config: VehicleConfig,
     *,
     log: Any = None,
+    mode: OutputMode = OutputMode.DRIVE,
 ) -> OutputStage:
     """The output stage with the writer the config selects (RC override, motor test, MAVSDK)."""
     writer: OutputWriter
@@ -65,4 +66,4 @@ def make_output_stage(
         writer = MotorTestWriter(link, config.output, config.thrusters)
     else:
         writer = RcOverrideWriter(link, config.output)
-    return OutputStage(link, bus, clock, config.output, writer=writer, log=log)
+    return OutputStage(link, bus, clock, config.output, writer=writer, log=log, mode=mode)

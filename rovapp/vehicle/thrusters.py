@@ -135,3 +135,7 @@ class MotorTestWriter:
     async def neutral(self) -> None:
         """Send 1500 to every thruster (and neutral sticks)."""
         await self._send([1500] * len(VECTORED_FACTORS))
+
+    async def release(self) -> None:
+        """Stop every thruster once: a motor test ends by itself, so stopping to send releases."""
+        await self.neutral()

@@ -101,6 +101,9 @@ class ArduSubEmulator:
         self._applied: list[float] = []
         #: Messages dropped for coming from a sysid that may not drive the vehicle.
         self.ignored_inputs = 0
+        #: RC_CHANNELS_OVERRIDE frames obeyed, and the time of the last one that set a value.
+        self.rc_override_frames = 0
+        self.last_override_at: float | None = None
         #: Undecodable bytes/frames seen (pymavlink BAD_DATA).
         self.bad_frames = 0
 
@@ -223,6 +226,9 @@ class ArduSubEmulator:
                 msg.chan7_raw,
                 msg.chan8_raw,
             ]  # written out: getattr of eight f-strings on every override was 0.5 % of the demo
+            self.rc_override_frames += 1
+            if any(v not in (0, 65535) for v in values):
+                self.last_override_at = now  # a frame that sets a value (not a pure release)
             self.rc.override(values, now)
             self._pilot_input(now)
         elif mtype == "MANUAL_CONTROL":
