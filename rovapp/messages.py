@@ -244,7 +244,7 @@ class LifecycleStatus:
     last_command: str  # "start accepted (uid 1000)", or empty
     pilot: str = ""
     suspect_samples: int = 0  # RC_CHANNELS samples that looked like a pilot (all time)
-    neutral_interference: int = 0  # samples with a centred stick overwriting ours (a joystick)
+    neutral_interference: int = 0  # pilot samples with a centred stick (a GCS joystick at rest)
 
 
 @dataclass(frozen=True, slots=True)

@@ -179,6 +179,8 @@ class DemoResult:
     exit_reason: str
     runner: SimRunner
     app: App
+    #: (time, exit status, reason) of every app that exited before a restart (``restart_s``).
+    exits: list[tuple[float, int, str]] = dataclasses.field(default_factory=list)
 
 
 def random_start(seed: int, length_x: float, width_y: float, margin_m: float = 0.6) -> StartPose:
@@ -218,6 +220,7 @@ async def run_lockstep(
     keep_trace: bool = True,
     start: Literal["operator", "immediate"] | None = "immediate",
     services: Mapping[str, object] | None = None,
+    restart_s: float | None = None,
 ) -> DemoResult:
     """Run the mission of ``loaded`` against the simulator of ``loaded.root.sim`` in lockstep.
 
@@ -237,6 +240,10 @@ async def run_lockstep(
             soon as the app is ready, as the demo always does), ``"operator"`` (idle until a
             START, e.g. from ``on_step``), ``None``: as the config says.
         services: extra shared objects for :func:`~rovapp.compose.build_parts`.
+        restart_s: when the app exits with a failure, start a fresh one (new bus, parts and
+            vehicle link, the same simulated vehicle) this many seconds later, as systemd's
+            ``Restart=on-failure`` with ``RestartSec`` does; the result's ``app`` is the last,
+            ``exits`` lists the earlier exits. ``None``: no restart.
 
     With ``[ops.recording] enabled``, the bus is recorded to MCAP as under ``rovapp run``,
     including the simulator's ground truth (``Topics.GROUND_TRUTH``) the vehicle link receives.
@@ -284,6 +291,7 @@ async def run_lockstep(
     stop = stop if stop is not None else asyncio.Event()
     wall0 = time.perf_counter()
     status = 1
+    exits: list[tuple[float, int, str]] = []
     async with asyncio.TaskGroup() as tg:
         sim_ready = asyncio.Event()
         sim_task = tg.create_task(runner.run(sim_ready), name="demo.sim")
@@ -299,13 +307,32 @@ async def run_lockstep(
         )
         await clock.settle()
         app_task = tg.create_task(app.run(stop), name="demo.app")
-        while not app_task.done():
-            if clock.now() >= max_sim_s and not stop.is_set():
-                stop.set()
-            await advance(step_s)
-            if on_step is not None:
-                on_step(clock.now(), runner, app)
-        status = app_task.result()
+        while True:
+            while not app_task.done():
+                if clock.now() >= max_sim_s and not stop.is_set():
+                    stop.set()
+                await advance(step_s)
+                if on_step is not None:
+                    on_step(clock.now(), runner, app)
+            status = app_task.result()
+            if restart_s is None or status == 0 or stop.is_set() or clock.now() >= max_sim_s:
+                break
+            # systemd's Restart=on-failure: after RestartSec a fresh process on the same vehicle
+            restart_at = clock.now() + restart_s
+            while clock.now() < restart_at:
+                await advance(min(step_s, restart_at - clock.now()))
+                if on_step is not None:
+                    on_step(clock.now(), runner, app)
+            exits.append((clock.now(), status, app.exit_reason))
+            shared["vehicle.transport"] = runner.memory_link("mavlink")
+            bus = Bus(clock)
+            parts = build_parts(loaded, bus, clock, shared)
+            for service in parts.control:
+                prepare = getattr(service, "prepare", None)
+                if prepare is not None:
+                    await prepare()
+            app = App(loaded, parts, bus, clock)
+            app_task = tg.create_task(app.run(stop), name="demo.app")
         # Keep the world running a little after the app ended: the simulator sees the last
         # neutral frames and the disarm (and its own failsafes act), observed by ``on_step``.
         tail_end = clock.now() + 1.0
@@ -334,4 +361,4 @@ async def run_lockstep(
     summary["direction"] = root.mission.direction
     summary["sim_seed"] = root.sim.seed
     summary["real_time_factor"] = round(clock.now() / wall_s, 1) if wall_s > 0 else math.inf
-    return DemoResult(summary, trace, status, app.exit_reason, runner, app)
+    return DemoResult(summary, trace, status, app.exit_reason, runner, app, exits)

@@ -14,22 +14,17 @@ class TakeoverConfig(StrictModel):
 
     ArduSub reports in RC_CHANNELS the value each input channel has *now*: rovapp's override,
     or the pilot's MANUAL_CONTROL (scaled by the joystick gain), whichever was written last. A
-    value on a channel rovapp drives that is none of rovapp's recent values and is off-centre
-    is a pilot's; the first such sample makes rovapp hold its frames back (the autopilot keeps
-    rovapp's last value meanwhile), so the next samples show the pilot's input alone; a second
-    one within ``confirm_window_s`` is a takeover.
+    value on a channel rovapp drives that is none of rovapp's recent values is a pilot's,
+    centred sticks included (a GCS joystick at rest still sends MANUAL_CONTROL, and two
+    writers on one channel fight: rovapp would get a fraction of its authority); the first such
+    sample makes rovapp hold its frames back (the autopilot keeps rovapp's last value
+    meanwhile), so the next samples show the pilot's input alone; a second one within
+    ``confirm_window_s`` is a takeover.
     """
 
     enabled: bool = Field(True, description="watch RC_CHANNELS for a pilot's input while engaged")
     tolerance_us: int = Field(
         20, ge=1, le=200, description="a reported value this close to one rovapp sent is rovapp's"
-    )
-    deadband_us: int = Field(
-        30,
-        ge=0,
-        le=200,
-        description="a value this close to 1500 is a centred stick, not a pilot acting "
-        "(ArduSub's own dead zone is 30-40 µs); counted as neutral interference",
     )
     history_s: float = Field(
         1.0, gt=0.0, le=10.0, description="how far back rovapp's own frames are remembered"

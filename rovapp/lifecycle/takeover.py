@@ -4,9 +4,13 @@ ArduSub applies RC override and a GCS's MANUAL_CONTROL alike (last writer wins) 
 result in RC_CHANNELS; nothing else tells a companion that a pilot is at the sticks (measured on
 the real firmware: ``../shared/ardusub/README.md``). So the watch remembers every frame rovapp
 sent (``history_s``) and judges each RC_CHANNELS sample: on a channel rovapp drives, a value
-within ``tolerance_us`` of one of rovapp's recent values is rovapp's; otherwise it is either a
-centred stick (within ``deadband_us`` of 1500: a joystick connected but idle, counted as
-*neutral interference*) or a pilot acting (a *pilot sample*).
+within ``tolerance_us`` of one of rovapp's recent values is rovapp's; any other is a *pilot
+sample*. Centred sticks count too: a GCS joystick at rest still sends MANUAL_CONTROL at 25 Hz,
+ArduSub applies it like any input, and two writers on one channel fight (measured in lockstep:
+rovapp's yaw authority fell to 0.29 of nominal and the dead-thruster check disarmed the
+vehicle). Such samples (within 30 µs of 1500) are also counted as :attr:`neutral_interference`,
+and the takeover's detail says "centred", so the operator knows to disable the GCS joystick
+while rovapp drives.
 
 The first pilot sample makes the watch :attr:`~PilotWatch.suspect`: the output stage holds its
 frames back for ``confirm_window_s``, so the autopilot's next samples carry the pilot's input
@@ -27,6 +31,9 @@ from rovapp.lifecycle.config import TakeoverConfig
 __all__ = ["PilotWatch"]
 
 _NEUTRAL = 1500
+#: How close to 1500 a pilot's value is called centred in the takeover's detail (ArduSub's
+#: own stick dead zone is 30-40 µs).
+_CENTRED_US = 30
 #: RC_CHANNELS values that carry no reading (UINT16_MAX: unused; 0: no input on the channel).
 _NO_VALUE = frozenset({0, 65535})
 
@@ -91,25 +98,23 @@ class PilotWatch:
             return None  # rovapp has not sent yet: nothing to tell its values from
         self.samples += 1
         cfg = self.config
-        pilot: str | None = None
-        neutral = False
+        foreign: list[tuple[int, int]] = []  # (channel, value) rovapp did not send
         for index, (channel, name) in enumerate(zip(self.channels, self._fields, strict=True)):
             raw = fields.get(name)
             if raw is None or int(raw) in _NO_VALUE:
                 continue
             value = int(raw)
-            if any(abs(value - frame[index]) <= cfg.tolerance_us for _, frame in self._sent):
-                continue
-            if abs(value - _NEUTRAL) <= cfg.deadband_us:
-                neutral = True
-                continue
-            pilot = f"ch{channel}={value}"
-            break
-        if pilot is None:
-            if neutral:
-                self.neutral_interference += 1
+            if not any(abs(value - frame[index]) <= cfg.tolerance_us for _, frame in self._sent):
+                foreign.append((channel, value))
+        if not foreign:
             self.suspect(now)  # lets a stale suspicion lapse
             return None
+        # The pilot's strongest input names the takeover (a forward push also centres yaw).
+        channel, value = max(foreign, key=lambda cv: abs(cv[1] - _NEUTRAL))
+        pilot = f"ch{channel}={value}"
+        if abs(value - _NEUTRAL) <= _CENTRED_US:
+            pilot += " (centred: a GCS joystick at rest)"
+            self.neutral_interference += 1
         self.pilot_samples += 1
         if not self.suspect(now):
             self._suspect_since = now

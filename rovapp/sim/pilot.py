@@ -61,7 +61,12 @@ class ScriptedPilot:
 
     def _every(self, name: str, period: float, action: Any) -> None:
         def fire() -> None:
-            if action():
+            try:
+                again = action()
+            except ConnectionError:  # the link is gone (the run ended): a GCS stops too
+                self.stop()
+                return
+            if again:
                 self._timers[name] = self.clock.call_at(self.clock.now() + period, fire)
 
         self._timers[name] = self.clock.call_at(self.clock.now(), fire)

@@ -141,7 +141,7 @@ class VehicleLink(LinkCommands):
     async def run(self, ready: asyncio.Event | None = None) -> None:
         """Service form (``rovapp.app``): open, ``ready`` at the first HEARTBEAT, close on cancel.
 
-        On cancellation the link lingers up to ``command_timeout_s`` (wall time) while a
+        On cancellation the link lingers up to ``command_timeout_s`` (clock time) while a
         command is still waiting for its ACK, so an output stage cancelled at the same moment
         can still see its disarm acknowledged.
         """
@@ -163,9 +163,15 @@ class VehicleLink(LinkCommands):
             with contextlib.suppress(asyncio.CancelledError):
                 await asyncio.sleep(0)
         pending = [fut for fut in self._acks.values() if not fut.done()]
-        if pending:
+        # On the link's clock, not the loop's: in lockstep a wall-clock linger would let the
+        # simulation run on for many simulated seconds while the app is half shut down.
+        deadline = self.clock.now() + self.config.command_timeout_s
+        for fut in pending:
+            remaining = deadline - self.clock.now()
+            if remaining <= 0:
+                break
             with contextlib.suppress(asyncio.CancelledError):
-                await asyncio.wait(pending, timeout=self.config.command_timeout_s)
+                await wait_with_clock(fut, remaining, self.clock)
 
     async def __aenter__(self) -> VehicleLink:
         if self.config.signing_key_file:

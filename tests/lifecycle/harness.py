@@ -70,7 +70,7 @@ class Scenario:
         return self.pilot
 
     def on_step(self, now: float, runner: Any, app: Any) -> None:
-        if self.app is None:
+        if self.app is not app:  # the first app, or a fresh one after a restart
             self.app, self.runner = app, runner
             self.ready.set()
         ap = runner.autopilot
@@ -96,6 +96,8 @@ async def run_operator(
     run_s: float = 60.0,
     overrides: dict[str, Any] | None = None,
     step_s: float = 0.05,
+    on_step: Callable[[float, Any, Any], None] | None = None,
+    restart_s: float | None = None,
 ) -> tuple[Scenario, DemoResult]:
     """Run the shipped config in operator mode for ``run_s`` simulated s with ``script`` beside."""
     data = shipped()
@@ -109,16 +111,22 @@ async def run_operator(
         await sc.ready.wait()
         await script(sc)
 
+    def step(now: float, runner: Any, app: Any) -> None:
+        if on_step is not None:
+            on_step(now, runner, app)
+        sc.on_step(now, runner, app)
+
     async with asyncio.TaskGroup() as tg:
         task = tg.create_task(scripted(), name="test.script")
         result = await run_lockstep(
             loaded,
             max_sim_s=run_s,
             step_s=step_s,
-            on_step=sc.on_step,
+            on_step=step,
             stop=stop,
             start="operator",
             keep_trace=False,
+            restart_s=restart_s,
         )
         if not task.done():
             task.cancel()
