@@ -58,6 +58,9 @@ def bench_config(base: Path, directory: Path, extra: dict[str, Any] | None = Non
         "ops.status.socket": str(directory / "status.sock"),
         "app.log_format": "json",
         "app.log_level": "info",
+        # the figures are those of a driving service (a loopback simulator: allowed)
+        "app.start": "immediate",
+        "ops.console.port": 0,  # a free port: never clash with a console already running
         # A vehicle never sends the simulator's ground truth (DEBUG_VECT/SIMSTATE, ~30 msg/s):
         # decoding it would charge the app for traffic it does not get on the Pi.
         "sim.endpoints.autopilot.ground_truth": False,

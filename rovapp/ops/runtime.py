@@ -1,14 +1,15 @@
-"""The service entrypoint's ops layer: systemd notify, watchdog, status, recording, live view.
+"""The service entrypoint's ops layer: systemd notify, watchdog, status, console, recording, live.
 
 :func:`build_ops` constructs the ops services from ``[ops]`` (no I/O); :func:`run_with_ops` runs
 them around :meth:`rovapp.app.App.run`:
 
-* ops services (status socket, recorder, live view) start **before** the app and stop **after**
-  it, the recorder last, bounded by ``[app.shutdown] logs_s`` — so the whole run, shutdown
-  included, is recorded and ``rovapp status`` answers while the vehicle starts up;
+* ops services (status socket, operator console, recorder, live view) start **before** the app
+  and stop **after** it, the recorder last, bounded by ``[app.shutdown] logs_s`` — so the whole
+  run, shutdown included, is recorded and ``rovapp status`` answers while the vehicle starts up;
 * ``READY=1`` is sent once ``app.ready`` is set, i.e. every driver delivered data, the autopilot
   link is up and the control loop started; ``STOPPING=1`` as soon as a stop is requested or the
-  app ends; ``STATUS=`` shows the phase and, while running, a one-line summary;
+  app ends; ``STATUS=`` shows the lifecycle state and a one-line summary, on every lifecycle
+  change and every ``status_period_s``;
 * the :class:`~rovapp.ops.watchdog.WatchdogPinger` runs throughout but pings only on the control
   loop's heartbeats (hand ``ops.watchdog`` to the control loop as its ``heartbeat``).
 """
@@ -86,6 +87,17 @@ def build_ops(
     if config.status.enabled:
         path = default_socket_path(config.status.socket, environ)
         services.append(StatusServer(bus, clock, path, mission_topic, commands=commands))
+    if config.console.enabled:
+        from rovapp.ops.console import ConsoleServer  # noqa: PLC0415 - aiohttp only when used
+
+        status = next((s for s in services if isinstance(s, StatusServer)), None)
+
+        def without_socket() -> dict[str, Any]:
+            life = commands.snapshot()
+            return status_snapshot(bus, clock, {}, mission_topic, lifecycle=life)
+
+        snapshot = status.snapshot if status is not None else without_socket
+        services.append(ConsoleServer(config.console, commands, snapshot, bus, clock))
     topics = [*extra_topics, *([mission_topic] if mission_topic is not None else [])]
     if config.recording.enabled:
         from rovapp.ops.recorder import Recorder, recording_directory  # noqa: PLC0415 - mcap only when used
