@@ -4,6 +4,11 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup.sh
 export PATH="$PWD/.venv/bin:$PATH"
+# The real ArduSub SITL firmware, where it sits beside the checkout (CI has it): tests/sitl run
+# against it; set ROVAPP_SITL to another launcher, or to "" to skip them.
+if [ -z "${ROVAPP_SITL+set}" ] && [ -f ../shared/ardusub/run-sitl ]; then
+  export ROVAPP_SITL="$PWD/../shared/ardusub/run-sitl"
+fi
 
 echo "== ruff check"; ruff check .
 echo "== ruff format --check"; ruff format --check .
