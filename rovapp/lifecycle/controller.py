@@ -17,7 +17,8 @@ itself. With ``"immediate"`` (demo, tests) the app has armed before it starts, a
 A pilot takes over by any of: RC_CHANNELS values rovapp did not send
 (:class:`~rovapp.lifecycle.takeover.PilotWatch`), a flight-mode change rovapp did not ask for,
 a disarm rovapp did not ask for (→ ``idle``), or an operator PILOT command. rovapp then sends
-one frame that releases its channels and nothing more; it neither disarms nor changes the mode,
+a neutral frame and one that releases its channels, and nothing more (``OutputStage.set_mode``);
+it neither disarms nor changes the mode,
 and stays out until a new START or RESUME. A disarm or mode change after a reboot sign
 (HEARTBEAT gap, boot clock going back) is the supervisor's ``autopilot_reset`` fault instead.
 """
@@ -286,7 +287,7 @@ class LifecycleController:
 
     async def _yield_to_pilot(self, detail: str) -> None:
         now = self.clock.now()
-        await self.output.set_mode(OutputMode.OFF)  # one release frame, then silence
+        await self.output.set_mode(OutputMode.OFF)  # neutral and release frames, then silence
         self.mission.hold(now, "operator")
         self.pilot = detail
         self.takeovers.append((now, detail))

@@ -12,9 +12,10 @@ the autopilot's HEARTBEAT — it sends ``stop_neutral_frames`` neutral frames an
 nothing at all (the service is idle, or the pilot has the vehicle: rovapp must not hold the
 channels, nor disarm a vehicle someone else drives), ``neutral`` sends centred sticks every
 period (a paused mission), ``drive`` the newest command. Leaving ``neutral``/``drive`` for
-``off`` sends one frame that *releases* the driven channels (MAVLink: 0 on channels 1-8, 65534
-above), so the autopilot stops applying rovapp's last values at once instead of after
-RC_OVERRIDE_TIME.
+``off`` sends a neutral frame and then one that *releases* the driven channels (MAVLink: 0 on
+channels 1-8, 65534 above): the channels are neutral at once, and hand back to an RC receiver
+where there is one, instead of keeping rovapp's last values until RC_OVERRIDE_TIME (which is
+what a bare release does on a vehicle without a receiver, measured on the real firmware).
 
 The neutral frames are written before the stop sequence's first suspension point, so even a
 second cancellation arriving during the stop cannot prevent them from leaving (UDP and in-memory
@@ -209,7 +210,15 @@ class RcOverrideWriter:
         await self._send(list(self._neutral))
 
     async def release(self) -> None:
-        """Release the driven channels (0 / 65534), leave the others alone."""
+        """Neutral on the driven channels, then release them (0 / 65534); others untouched.
+
+        The release alone is not enough on a BlueROV2: without an RC receiver ArduSub keeps a
+        released channel's last override until RC_OVERRIDE_TIME (measured on the real firmware
+        with ``SIM_RC_FAIL=1``: rovapp's last command stayed on the thrusters for 3.0 s). With
+        the neutral frame first, the channels read 1500 at once without a receiver and the
+        receiver's value at once with one; a pilot's MANUAL_CONTROL overrides either at once.
+        """
+        await self._send(list(self._neutral))
         await self._send(list(self._release))
 
 

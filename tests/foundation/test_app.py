@@ -178,6 +178,7 @@ def test_sigterm_gives_clean_staged_shutdown(tmp_path: Path) -> None:
         f"""version = 1
 [app]
 log_level = "debug"
+start = "immediate"  # a driving service: armed at start, so the stop must disarm
 [vehicle]
 connection = "udpin:127.0.0.1:{app_port}"
 [sim.endpoints]

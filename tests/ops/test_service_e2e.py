@@ -6,6 +6,7 @@ fake NOTIFY_SOCKET, a process exit) bounded by a generous timeout, never a sleep
 
 from __future__ import annotations
 
+import json
 import os
 import signal
 import socket
@@ -16,12 +17,13 @@ from pathlib import Path
 
 import pytest
 
-from rovapp.bench.stack import free_port
+from rovapp.bench.stack import bench_config
 from rovapp.commands.status import query_status
 from rovapp.mission import Phase
 from tests.helpers import SIM_MAIN
 
 pytestmark = pytest.mark.slow
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def _receive_until(sock: socket.socket, key: str) -> list[dict[str, str]]:
@@ -34,6 +36,14 @@ def _receive_until(sock: socket.socket, key: str) -> list[dict[str, str]]:
             return got
 
 
+def _receive_until_status(sock: socket.socket, prefix: str) -> str:
+    """The first STATUS= line starting with ``prefix`` (bounded by the socket timeout)."""
+    while True:
+        for fields in _receive_until(sock, "STATUS"):
+            if fields.get("STATUS", "").startswith(prefix):
+                return fields["STATUS"]
+
+
 @pytest.fixture
 def notify(tmp_path: Path) -> Iterator[socket.socket]:
     sock = socket.socket(socket.AF_UNIX, socket.SOCK_DGRAM)
@@ -44,20 +54,10 @@ def notify(tmp_path: Path) -> Iterator[socket.socket]:
 
 
 def test_run_against_sim_notifies_and_answers_status(tmp_path: Path, notify: socket.socket) -> None:
-    ping_port = free_port(socket.SOCK_DGRAM)
-    sim_cfg = tmp_path / "sim.toml"
-    sim_cfg.write_text(
-        "[sim.endpoints]\n"
-        f"mavlink_udp_port = {free_port(socket.SOCK_DGRAM)}\n"
-        f"mavlink_tcp_port = {free_port(socket.SOCK_STREAM)}\n"
-        f"ping1d_port = {ping_port}\n"
-        f"ping360_port = {free_port(socket.SOCK_DGRAM)}\n"
-    )
-    run_cfg = tmp_path / "run.toml"
-    run_cfg.write_text(
-        '[app]\nlog_format = "json"\nready_timeout_s = 30.0\n'
-        f'[sensors.ping1d]\nconnect = "udp:127.0.0.1:{ping_port}"\n'
-    )
+    # The shipped config with the simulator and the app on free loopback ports (one file for
+    # both, as `rovapp bench` does): every driver of the real service, the installed start.
+    config = bench_config(ROOT / "config.toml", tmp_path, {"app.start": "operator"})
+    sim_cfg = run_cfg = config
     env = {
         **os.environ,
         "NOTIFY_SOCKET": str(tmp_path / "notify.sock"),
@@ -78,18 +78,67 @@ def test_run_against_sim_notifies_and_answers_status(tmp_path: Path, notify: soc
     try:
         start = _receive_until(notify, "READY")
         assert start[0] == {"STATUS": "starting"}
-        assert start[-1] == {"READY": "1", "STATUS": "running"}
+        # The installed service's start: idle, disarmed, waiting for an operator.
+        assert start[-1]["READY"] == "1"
+        assert start[-1]["STATUS"].startswith("idle, waiting for START: mode MANUAL, disarmed")
 
         _receive_until(notify, "WATCHDOG")  # sent after a completed control cycle
-        answer = query_status(tmp_path / "run" / "status.sock")
+        answer = query_status(tmp_path / "status.sock")
         # Mission progress, as `rovapp status` promises (published by every cycle).
         assert answer["mission"]["circuits_planned"] == 4
         assert answer["mission"]["phase"] in {p.value for p in Phase}
         ping = answer["sensors"]["ping1d"]
         assert ping["state"] in {"ok", "degraded"} and ping["report_age_s"] >= 0
         assert answer["topics"]["sensors.ping1d"]["count"] > 0
-        mode = (tmp_path / "run" / "status.sock").stat().st_mode & 0o777
+        mode = (tmp_path / "status.sock").stat().st_mode & 0o777
         assert mode == 0o600
+        assert answer["lifecycle"]["state"] == "idle" and answer["armed"] is False
+
+        # The operator's CLI over the same socket: exit codes, answers, the STATUS= line.
+        sock = str(tmp_path / "status.sock")
+        mission = [sys.executable, "-m", "rovapp", "mission"]
+        refused = subprocess.run(
+            [*mission, "pause", "--socket", sock],
+            capture_output=True,
+            text=True,
+            timeout=60,
+            check=False,
+        )
+        assert refused.returncode == 1 and "not allowed in state idle" in refused.stdout
+        started = subprocess.run(
+            [*mission, "start", "--json", "--socket", sock],
+            capture_output=True,
+            text=True,
+            timeout=60,
+            check=False,
+        )
+        answer = json.loads(started.stdout)
+        assert started.returncode == 0, answer
+        assert answer["accepted"] and answer["state"] == "running"
+        assert answer["who"] == f"uid {os.getuid()}"
+        status = _receive_until_status(notify, "running")
+        assert "armed" in status and "ALT_HOLD" in status
+        assert query_status(tmp_path / "status.sock")["armed"] is True
+        paused = subprocess.run(
+            [*mission, "pause", "--socket", sock],
+            capture_output=True,
+            text=True,
+            timeout=60,
+            check=False,
+        )
+        assert paused.returncode == 0 and "state paused" in paused.stdout
+        stopped = subprocess.run(
+            [*mission, "stop", "--socket", sock],
+            capture_output=True,
+            text=True,
+            timeout=60,
+            check=False,
+        )
+        assert stopped.returncode == 0 and "state idle" in stopped.stdout
+        bad = subprocess.run(
+            [*mission, "launch"], capture_output=True, text=True, timeout=60, check=False
+        )
+        assert bad.returncode == 2
 
         app.send_signal(signal.SIGTERM)
         assert "STOPPING" in {k for m in _receive_until(notify, "STOPPING") for k in m}
