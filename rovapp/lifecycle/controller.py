@@ -150,6 +150,8 @@ class LifecycleController:
             "reason": self.reason,
             "engaged": self._engaged(),
             "output": self.output.mode.value,
+            # frames the output stage sent (a release counts once): 0 while it never engaged
+            "frames_sent": self.output.frames + self.output.releases,
             "start_policy": self.start_policy,
             "allowed": sorted(c.value for c in ALLOWED[self.state]),
             "last_command": self.last_command,
@@ -291,7 +293,14 @@ class LifecycleController:
         self.mission.hold(now, "operator")
         self.pilot = detail
         self.takeovers.append((now, detail))
-        self.log.warning("pilot takeover: rovapp yields", sign=detail, state=self.state.value)
+        last = self.output.last_drive_at
+        self.log.warning(
+            "pilot takeover: rovapp yields",
+            sign=detail,
+            state=self.state.value,
+            # how long before this log line rovapp's last driving frame left (takeover timing)
+            last_drive_age_s=None if last is None else round(now - last, 4),
+        )
         self._enter(State.PILOT, f"pilot took over: {detail}")
 
     def _enter(self, state: State, reason: str) -> None:

@@ -263,6 +263,8 @@ class OutputStage:
         self.watchdog_trips = 0
         #: Release frames sent (each hand-over of the channels).
         self.releases = 0
+        #: Clock time of the last frame that carried a command (``None``: none yet).
+        self.last_drive_at: float | None = None
         self.stopped_because: str | None = None
         self._mode = mode
         self._quiet_until = -math.inf
@@ -379,6 +381,7 @@ class OutputStage:
                 elif fresh and cmd is not None:
                     await self.writer.write(cmd)
                     self.frames += 1
+                    self.last_drive_at = now
                 else:
                     if fresh_before and mode is OutputMode.DRIVE:
                         self.watchdog_trips += 1

@@ -80,7 +80,7 @@ class ArduSubEmulator:
             signing.sign_with(self._mav)
         self._parsers: dict[Hashable, Any] = {}
         self._out: list[bytes] = []
-        self.rc = RcInput(s.rc_override_time)
+        self.rc = RcInput(s.rc_override_time, receiver=rc_receiver)
         self.streams = StreamScheduler()
         self.controller = ModeController()
         self._commands = CommandHandler(self)

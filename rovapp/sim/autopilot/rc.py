@@ -49,17 +49,22 @@ def manual_control_to_channels(
 class RcInput:
     """The eight input channels: override values that expire ``override_time`` s after arrival.
 
-    Without an RC receiver (the BlueROV2 case) an expired or released channel reads 1500, as in
-    the contract.
+    An expired channel reads 1500 (the receiver's neutral, or no input at all). A *released*
+    channel (0 in RC_CHANNELS_OVERRIDE) goes back to the receiver at once, i.e. 1500; without a
+    receiver (the BlueROV2 case) there is nothing to go back to, and the real firmware keeps the
+    channel's last override until it expires (measured on ArduSub 4.7 SITL with
+    ``SIM_RC_FAIL=1``: released at t, the old value stayed until t + RC_OVERRIDE_TIME).
 
     Args:
         override_time: ``RC_OVERRIDE_TIME`` in s; 0 ignores overrides, negative never expires.
+        receiver: whether an RC receiver is fitted (``SIM_RC_FAIL`` = 0).
     """
 
-    __slots__ = ("_stamp", "_value", "override_time")
+    __slots__ = ("_stamp", "_value", "override_time", "receiver")
 
-    def __init__(self, override_time: float = 3.0) -> None:
+    def __init__(self, override_time: float = 3.0, *, receiver: bool = False) -> None:
         self.override_time = override_time
+        self.receiver = receiver
         self._value: list[int | None] = [None] * CHANNELS
         self._stamp: list[float] = [0.0] * CHANNELS
 
@@ -75,7 +80,9 @@ class RcInput:
             if v == _IGNORE:
                 continue
             if v == 0:
-                self._value[i] = None
+                if self.receiver:
+                    self._value[i] = None  # back to the receiver's sticks
+                # without one the last override stays until it expires (stamp unchanged)
             else:
                 self._value[i] = int(v)
                 self._stamp[i] = now
