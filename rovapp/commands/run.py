@@ -4,11 +4,13 @@ from __future__ import annotations
 
 import argparse
 import asyncio
+import os
 import signal
+from collections.abc import Mapping
 
 from rovapp.commands._common import add_config_argument, config_path
 
-__all__ = ["register"]
+__all__ = ["check_service_start", "register"]
 
 
 def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -30,8 +32,29 @@ def _run(args: argparse.Namespace) -> int:
     from rovapp.logs import configure_logging
 
     loaded = load_config(config_path(args))
+    check_service_start(loaded.path, loaded.root.app.start, os.environ)
     configure_logging(loaded.root.app.log_level, loaded.root.app.log_format)
     return asyncio.run(_serve(loaded))
+
+
+def check_service_start(file: str, start: str, environ: Mapping[str, str]) -> None:
+    """Refuse ``start = "immediate"`` when systemd started us: the service waits for an operator.
+
+    systemd sets ``INVOCATION_ID`` for every unit it runs. The loopback rule of the config check
+    does not protect a vehicle behind BlueOS's mavlink-router, which rovapp reaches on loopback
+    too (``udpin:127.0.0.1:14550``); this one does.
+
+    Raises:
+        ConfigError: immediate under systemd.
+    """
+    from rovapp.errors import ConfigError
+
+    if start == "immediate" and environ.get("INVOCATION_ID"):
+        raise ConfigError(
+            file,
+            'app.start = "immediate": refused under systemd (the installed service arms only '
+            'on an operator START); use start = "operator"',
+        )
 
 
 async def _serve(loaded: object) -> int:

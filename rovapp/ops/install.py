@@ -26,6 +26,7 @@ from __future__ import annotations
 import json
 import os
 import shlex
+import tomllib
 from collections.abc import Sequence
 from pathlib import Path, PurePosixPath
 
@@ -290,6 +291,11 @@ class Installer:
             msg = "installing the service needs root: run it with sudo (or use --root DIR)"
             raise UsageError(msg)
         lay = self.layout
+        # before anything changes: the config the service will run with starts for an operator
+        installed = self._path(lay.config)
+        note = _check_start(installed if installed.exists() else self.source.config)
+        if note is not None:
+            self.report.notes.append(note)
         self._accounts()
         fresh = not self._path(lay.stamp).exists()
         upgraded = self._package() and not fresh
@@ -301,3 +307,27 @@ class Installer:
         self._config()
         self._unit(upgraded)
         return self.report
+
+
+def _check_start(config: Path) -> str | None:
+    """The installed service starts only with ``[app] start = "operator"``.
+
+    Returns:
+        A note when the file cannot be read as TOML (the service's own config check will say
+        what is wrong with it; the installer never touches an existing config).
+
+    Raises:
+        UsageError: the config asks for ``"immediate"``.
+    """
+    try:
+        data = tomllib.loads(config.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
+        return f"{config}: not checked for [app] start (not readable as TOML: {exc})"
+    start = data.get("app", {}).get("start", "operator")
+    if start != "operator":
+        msg = (
+            f'{config}: app.start = {start!r}: the installed service arms only on an operator '
+            'START; set start = "operator" (immediate is for the simulator and tests)'
+        )
+        raise UsageError(msg)
+    return None

@@ -146,3 +146,29 @@ def test_command_handler_prints_recorded_commands(
     assert "commands recorded (not run):" in out and "systemctl enable rovapp.service" in out
     assert install_service.run(args) == 0
     assert "nothing to do: already installed" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("where", ["shipped", "installed"])
+def test_a_config_that_starts_immediately_is_refused_before_anything_changes(
+    source: Path, root: Path, where: str
+) -> None:
+    if where == "installed":
+        _install(source, root)
+        target = root / "etc/rovapp/config.toml"
+    else:
+        target = source / "config.toml"
+    target.write_text(target.read_text().replace('start = "operator"', 'start = "immediate"'))
+    before = _snapshot(root)
+    with pytest.raises(UsageError, match=r'app.start = .immediate.: the installed service'):
+        _install(source, root)
+    assert _snapshot(root) == before
+
+
+def test_rovapp_run_under_systemd_refuses_immediate() -> None:
+    from rovapp.commands.run import check_service_start
+    from rovapp.errors import ConfigError
+
+    check_service_start("c.toml", "immediate", {})  # a simulator run by hand: fine
+    check_service_start("c.toml", "operator", {"INVOCATION_ID": "abc"})
+    with pytest.raises(ConfigError, match="refused under systemd"):
+        check_service_start("c.toml", "immediate", {"INVOCATION_ID": "abc"})
