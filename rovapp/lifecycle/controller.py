@@ -176,6 +176,8 @@ class LifecycleController:
             if cmd not in ALLOWED[self.state]:
                 allowed = ", ".join(sorted(c.value for c in ALLOWED[self.state])) or "none"
                 reason = f"not allowed in state {self.state.value} (allowed: {allowed})"
+                if self.state is State.FAILSAFE:
+                    reason += f"; {self.reason}; STOP clears it"
                 return self._answer(cmd.value, who, False, [reason])
             handler = {
                 Command.START: self._start,

@@ -2,8 +2,13 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import pytest
 
+from rovapp.messages import Topics
+from rovapp.ops.replay import read_recording
+from rovapp.sim.faults import Fault, FaultInjector
 from tests.lifecycle.harness import Scenario, run_operator
 
 pytestmark = pytest.mark.slow
@@ -57,3 +62,80 @@ async def test_start_arms_and_the_mission_runs_then_pause_resume_stop() -> None:
     after = [s for s in sc.samples if s.t > marks["stopped"] + 1.5]
     assert after and not any(s.armed for s in after)
     assert after[-1].overrides == after[0].overrides  # idle again: nothing sent
+
+
+async def test_commands_and_states_are_recorded_with_who_asked(tmp_path: Path) -> None:
+    async def script(sc: Scenario) -> None:
+        await sc.at(3.0)
+        await sc.command("pause")  # refused in idle: recorded too
+        assert (await sc.command("start")).accepted
+        await sc.at(8.0)
+        assert (await sc.command("stop")).accepted
+
+    overrides = {"ops.recording.enabled": True, "ops.recording.directory": str(tmp_path)}
+    await run_operator(script, run_s=10.0, overrides=overrides)
+    items = list(read_recording(sorted(tmp_path.glob("rovapp-*.mcap"))))
+    answers = [i.message for i in items if i.topic is Topics.COMMANDS]
+    assert [(a.command, a.accepted, a.state, a.who) for a in answers] == [
+        ("pause", False, "idle", "test"),
+        ("start", True, "running", "test"),
+        ("stop", True, "idle", "test"),
+    ]
+    assert "not allowed in state idle" in answers[0].reasons[0]
+    states = [i.message.state for i in items if i.topic is Topics.LIFECYCLE]
+    assert states[0] == "idle" and "running" in states and states[-1] == "idle"
+
+
+async def test_abort_surfaces_with_the_behaviours_then_disarms() -> None:
+    seen: dict[str, object] = {}
+
+    async def script(sc: Scenario) -> None:
+        await sc.at(3.0)
+        assert (await sc.command("start")).accepted
+        await sc.at(40.0)
+        answer = await sc.command("abort")
+        assert answer.accepted and answer.state == "aborted"
+        seen["phase"] = sc.lifecycle.mission.status(sc.now).phase.value
+        seen["engaged"] = sc.lifecycle.snapshot()["engaged"]
+
+    sc, _ = await run_operator(script, run_s=120.0)
+    assert seen == {"phase": "surface", "engaged": True}  # surfacing under the behaviours
+    assert sc.lifecycle.state.value == "aborted" and not sc.lifecycle.snapshot()["engaged"]
+    assert not sc.samples[-1].armed  # then neutral and disarm
+    assert sc.samples[-1].overrides == [s for s in sc.samples if s.t > 110.0][0].overrides
+    assert "start" in sc.lifecycle.snapshot()["allowed"]  # a new START is possible
+
+
+async def test_abort_with_disarm_reaction_disarms_at_once() -> None:
+    async def script(sc: Scenario) -> None:
+        await sc.at(3.0)
+        assert (await sc.command("start")).accepted
+        await sc.at(30.0)
+        assert (await sc.command("abort")).state == "aborted"
+
+    sc, _ = await run_operator(script, run_s=33.0, overrides={"app.abort": "disarm"})
+    after = [s for s in sc.samples if s.t > 31.5]
+    assert after and not any(s.armed for s in after)
+
+
+async def test_a_latched_failsafe_refuses_start_until_stop() -> None:
+    answers: list[object] = []
+    leak = FaultInjector([Fault("leak", "autopilot", 20.0, 3.0)], seed=7)
+
+    async def script(sc: Scenario) -> None:
+        await sc.at(3.0)
+        assert (await sc.command("start")).accepted
+        await sc.at(30.0)
+        answers.append(sc.lifecycle.state.value)
+        answers.append(await sc.command("start"))
+        answers.append(await sc.command("stop"))
+        await sc.at(32.0)
+        answers.append(await sc.command("start"))
+
+    sc, _ = await run_operator(script, run_s=40.0, on_step=leak.step)
+    failsafe, refused, stopped, started = answers
+    assert failsafe == "failsafe"
+    assert not refused.accepted and "leak" in refused.reasons[0]
+    assert refused.reasons[0].endswith("STOP clears it")
+    assert stopped.accepted and stopped.state == "idle"
+    assert started.accepted and started.state == "running"
