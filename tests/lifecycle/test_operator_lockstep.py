@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import asyncio
 from pathlib import Path
 
 import pytest
@@ -74,7 +75,8 @@ async def test_commands_and_states_are_recorded_with_who_asked(tmp_path: Path) -
 
     overrides = {"ops.recording.enabled": True, "ops.recording.directory": str(tmp_path)}
     await run_operator(script, run_s=10.0, overrides=overrides)
-    items = list(read_recording(sorted(tmp_path.glob("rovapp-*.mcap"))))
+    segments = await asyncio.to_thread(lambda: sorted(tmp_path.glob("rovapp-*.mcap")))
+    items = list(read_recording(segments))
     answers = [i.message for i in items if i.topic is Topics.COMMANDS]
     assert [(a.command, a.accepted, a.state, a.who) for a in answers] == [
         ("pause", False, "idle", "test"),
@@ -102,7 +104,7 @@ async def test_abort_surfaces_with_the_behaviours_then_disarms() -> None:
     assert seen == {"phase": "surface", "engaged": True}  # surfacing under the behaviours
     assert sc.lifecycle.state.value == "aborted" and not sc.lifecycle.snapshot()["engaged"]
     assert not sc.samples[-1].armed  # then neutral and disarm
-    assert sc.samples[-1].overrides == [s for s in sc.samples if s.t > 110.0][0].overrides
+    assert sc.samples[-1].overrides == next(s for s in sc.samples if s.t > 110.0).overrides
     assert "start" in sc.lifecycle.snapshot()["allowed"]  # a new START is possible
 
 
@@ -132,7 +134,7 @@ async def test_a_latched_failsafe_refuses_start_until_stop() -> None:
         await sc.at(32.0)
         answers.append(await sc.command("start"))
 
-    sc, _ = await run_operator(script, run_s=40.0, on_step=leak.step)
+    await run_operator(script, run_s=40.0, on_step=leak.step)
     failsafe, refused, stopped, started = answers
     assert failsafe == "failsafe"
     assert not refused.accepted and "leak" in refused.reasons[0]
