@@ -86,7 +86,5 @@ class CommandRelay:
         return await self.target.submit(command, who)
 
     def snapshot(self) -> dict[str, object]:
-        """The target's snapshot, or a starting placeholder."""
-        if self.target is None:
-            return {"state": "starting", "allowed": [], "reason": "the service is starting"}
-        return self.target.snapshot()
+        """The target's snapshot, or empty while there is none (no lifecycle to show)."""
+        return self.target.snapshot() if self.target is not None else {}

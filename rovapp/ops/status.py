@@ -105,7 +105,7 @@ def status_snapshot(
         "version": PROTOCOL_VERSION,
         "time": now,
         "pid": os.getpid(),
-        "lifecycle": to_jsonable(dict(lifecycle)) if lifecycle is not None else None,
+        "lifecycle": to_jsonable(dict(lifecycle)) if lifecycle else None,
         "mode": vehicle.mode if vehicle is not None else None,
         "armed": vehicle.armed if vehicle is not None else None,
         "vehicle": None

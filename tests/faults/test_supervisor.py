@@ -217,14 +217,50 @@ def test_depth_limit_surfaces() -> None:
     assert rig.gate.mode is GateMode.SURFACE
 
 
-async def test_disarm_behind_our_back_is_an_autopilot_reset() -> None:
+async def test_disarm_after_a_heartbeat_gap_is_an_autopilot_reset() -> None:
+    rig = Rig()
+    rig.run(0.0, 1.0)
+    rig.link.beat(3.0, armed=False, custom_mode=19)  # 2 s of silence, back in MANUAL: a reboot
+    rig.sup.check(3.0)
+    await asyncio.sleep(0)  # the disarm task runs
+    resets = [e for e in rig.sup.events if e.fault == "autopilot_reset"]  # sensors stale too
+    assert len(resets) == 1 and "heartbeat gap 2.0 s" in resets[0].detail
+    assert rig.output.stops == 1 and rig.mission.aborted
+
+
+async def test_disarm_after_the_boot_clock_went_back_is_an_autopilot_reset() -> None:
+    rig = Rig()
+    rig.run(0.0, 1.0)
+    attitude = {"time_boot_ms": 80_000.0, "roll": 0.0, "pitch": 0.0, "yaw": 0.0}
+    rig.bus.publish(Topics.TELEMETRY, MavlinkTelemetry(1.0, "ATTITUDE", attitude))
+    rig.sup.check(1.0)
+    rig.bus.publish(
+        Topics.TELEMETRY, MavlinkTelemetry(1.04, "ATTITUDE", attitude | {"time_boot_ms": 40.0})
+    )
+    rig.link.beat(1.05, armed=False, custom_mode=19)  # no gap: the boot clock tells
+    rig.sup.check(1.05)
+    await asyncio.sleep(0)
+    assert [(e.fault, e.detail.split(" (")[0]) for e in rig.sup.events] == [
+        ("autopilot_reset", "disarmed after a reboot")
+    ]
+
+
+def test_a_disarm_without_a_reboot_sign_is_the_pilots_not_a_fault() -> None:
+    # The lifecycle yields to the pilot (docs/operator.md); the supervisor judges nothing here.
     rig = Rig()
     rig.run(0.0, 1.0)
     rig.link.beat(1.05, armed=False, custom_mode=19)
     rig.sup.check(1.05)
-    await asyncio.sleep(0)  # the disarm task runs
-    assert [e.fault for e in rig.sup.events] == ["autopilot_reset"]
-    assert rig.output.stops == 1 and rig.mission.aborted
+    assert not rig.sup.events and rig.output.stops == 0
+
+
+def test_faults_are_not_acted_on_while_rovapp_is_not_engaged() -> None:
+    rig = Rig()
+    rig.sup.engaged = lambda: False  # idle, or the pilot has the vehicle
+    rig.run(0.0, 1.0, depth=3.2)
+    assert ("depth_limit", "depth") in rig.sup.active  # reported
+    assert rig.gate.mode is GateMode.PASS and rig.sup.latched is Reaction.NONE  # not acted on
+    assert not rig.mission.aborted and rig.output.stops == 0
 
 
 def test_our_own_disarm_is_not_a_fault() -> None:

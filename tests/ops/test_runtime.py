@@ -45,7 +45,10 @@ async def test_ready_then_periodic_watchdog_and_a_stall_stops_it(tmp_path: Path)
         "WATCHDOG_USEC": "1000000",  # WatchdogSec=1s: pings every 0.5 s of clock time
         "RUNTIME_DIRECTORY": str(tmp_path / "run"),
     }
-    config = parse_config({}, "test.toml", registry=PluginRegistry())
+    # the console (a real TCP server, aiohttp) is tested in test_console.py
+    config = parse_config(
+        {"ops": {"console": {"enabled": False}}}, "test.toml", registry=PluginRegistry()
+    )
     ops = build_ops(config.root.ops, bus, clock, environ=env)
     assert ops.watchdog.interval_s == 0.5
     control = FakeControlLoop(clock, ops.watchdog, period=0.05)
@@ -61,7 +64,7 @@ async def test_ready_then_periodic_watchdog_and_a_stall_stops_it(tmp_path: Path)
     assert app.ready.is_set()
     start = sock.receive()
     assert _kinds(start) == ["STATUS", "READY"]
-    assert start[0]["STATUS"] == "starting" and start[1]["STATUS"] == "running"
+    assert start[0]["STATUS"] == "starting" and start[1]["STATUS"].startswith("running: ")
 
     await clock.advance(2.0)
     assert _kinds(sock.receive()) == ["WATCHDOG"] * 4  # every 0.5 s while the loop beats
@@ -106,7 +109,9 @@ async def test_no_ready_when_stopped_before_start_up_finished(tmp_path: Path) ->
     clock = VirtualClock()
     bus = Bus(clock)
     config = parse_config(
-        {"ops": {"status": {"enabled": False}}}, "t.toml", registry=PluginRegistry()
+        {"ops": {"status": {"enabled": False}, "console": {"enabled": False}}},
+        "t.toml",
+        registry=PluginRegistry(),
     )
     notifier = Notifier.from_environ({"NOTIFY_SOCKET": sock.address})
     ops = build_ops(config.root.ops, bus, clock, notifier=notifier)

@@ -65,7 +65,9 @@ def test_messages_encode_as_their_schema_says() -> None:
 def test_topic_selection() -> None:
     names = [t.name for t in select_topics(["sensors.*", "arbiter.fused"], builtin_topics())]
     assert "sensors.sonar" in names and "arbiter.fused" in names and "arbiter.debug" not in names
-    assert select_topics(["mission.*"], builtin_topics()) == []  # a pattern may match nothing
+    assert select_topics(["nothing.*"], builtin_topics()) == []  # a pattern may match nothing
+    lifecycle = {t.name for t in select_topics(["mission.*"], builtin_topics())}
+    assert lifecycle == {"mission.lifecycle", "mission.commands"}
 
 
 def test_status_text_and_summary() -> None:

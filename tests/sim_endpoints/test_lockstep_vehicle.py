@@ -113,7 +113,11 @@ async def test_override_semantics_and_sysid_gate(lockstep: Lockstep) -> None:
     assert ap.channels(ls.clock.now())[4:6] == [1700, 1600]
     ls.gcs.rc(
         65535, 65535, 65535, 65535, 0, 65535, 65535, 65535
-    )  # 0: release to the (absent) receiver
+    )  # 0: release to the receiver; there is none, so (real firmware, SIM_RC_FAIL=1) the
+    # last override stays until RC_OVERRIDE_TIME
+    await ls.clock.advance(0.05)
+    assert ap.channels(ls.clock.now())[4:6] == [1700, 1600]
+    ls.gcs.rc(65535, 65535, 65535, 65535, 1500, 65535, 65535, 65535)
     await ls.clock.advance(0.05)
     assert ap.channels(ls.clock.now())[4:6] == [1500, 1600]
     other.rc(1500, 1500, 1500, 1500, 1900)
