@@ -104,7 +104,9 @@ class PilotWatch:
             if raw is None or int(raw) in _NO_VALUE:
                 continue
             value = int(raw)
-            if not any(abs(value - frame[index]) <= cfg.tolerance_us for _, frame in self._sent):
+            # newest first: the autopilot reports what it got a few frames ago
+            recent = reversed(self._sent)
+            if not any(abs(value - frame[index]) <= cfg.tolerance_us for _, frame in recent):
                 foreign.append((channel, value))
         if not foreign:
             self.suspect(now)  # lets a stale suspicion lapse
