@@ -22,8 +22,6 @@ from __future__ import annotations
 
 import hashlib
 import hmac
-import os
-import stat
 import time
 from collections.abc import Iterable
 from dataclasses import dataclass, fields
@@ -33,6 +31,7 @@ from typing import Any
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from rovapp.errors import RovappError
+from rovapp.owner_only import read_owner_only
 
 __all__ = [
     "ARDUPILOT_UNSIGNED_OK",
@@ -81,33 +80,13 @@ def load_signing_key(path: str | Path) -> bytes:
         SigningKeyError: missing, not a regular file, group/other may access it, not owned by
             us, or empty/too large.
     """
-    path = Path(path)
-    try:
-        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NOFOLLOW", 0))
-    except FileNotFoundError:
-        raise SigningKeyError(f"signing key file {path}: not found") from None
-    except OSError as exc:
-        raise SigningKeyError(f"signing key file {path}: cannot open: {exc.strerror}") from None
-    try:
-        st = os.fstat(fd)  # of the file we opened: no check-then-open race
-        if not stat.S_ISREG(st.st_mode):
-            raise SigningKeyError(f"signing key file {path}: not a regular file")
-        if st.st_mode & 0o077:
-            mode = stat.S_IMODE(st.st_mode)
-            raise SigningKeyError(
-                f"signing key file {path} has mode {mode:04o}: group or others may read it;"
-                f" refusing to start. Fix: chmod 600 {path}"
-            )
-        if st.st_uid != os.geteuid():
-            raise SigningKeyError(
-                f"signing key file {path} is owned by uid {st.st_uid}, not by us"
-                f" ({os.geteuid()}); refusing to start"
-            )
-        raw = os.read(fd, _MAX_KEY_FILE + 1)
-    finally:
-        os.close(fd)
-    if len(raw) > _MAX_KEY_FILE:
-        raise SigningKeyError(f"signing key file {path}: larger than {_MAX_KEY_FILE} bytes")
+    raw = read_owner_only(
+        path,
+        what=f"signing key file {path}",
+        refusing="refusing to start",
+        max_bytes=_MAX_KEY_FILE,
+        error=SigningKeyError,
+    )
     return key_from_bytes(raw, str(path))
 
 

@@ -16,10 +16,9 @@ from typing import Any, Protocol
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from rovapp.clock import Clock, Timer
+from rovapp.vehicle.session import ARDUSUB_MODES
 
 __all__ = ["PilotLink", "ScriptedPilot"]
-
-_MODES = {"STABILIZE": 0, "ACRO": 1, "ALT_HOLD": 2, "SURFACE": 9, "POSHOLD": 16, "MANUAL": 19}
 
 
 class PilotLink(Protocol):
@@ -106,7 +105,17 @@ class ScriptedPilot:
         """DO_SET_MODE to ``name`` (custom-mode flag set), as a GCS mode button does."""
         self._send(
             self._mav.command_long_encode(
-                self.target, 1, mavlink.MAV_CMD_DO_SET_MODE, 0, 1, _MODES[name], 0, 0, 0, 0, 0
+                self.target,
+                1,
+                mavlink.MAV_CMD_DO_SET_MODE,
+                0,
+                1,
+                ARDUSUB_MODES[name],
+                0,
+                0,
+                0,
+                0,
+                0,
             )
         )
 

@@ -15,14 +15,13 @@ Two modes, chosen by ``[ops.console] token_file``:
 from __future__ import annotations
 
 import hmac
-import os
-import stat
 from dataclasses import dataclass
 from pathlib import Path
 from urllib.parse import urlsplit
 
 from rovapp.errors import RovappError
 from rovapp.ops.config import is_loopback_host
+from rovapp.owner_only import read_owner_only
 
 __all__ = ["MIN_TOKEN_LENGTH", "ConsoleTokenError", "Verdict", "check_command", "load_token"]
 
@@ -42,33 +41,14 @@ def load_token(path: str | Path) -> str:
         ConsoleTokenError: missing, not a regular file, group/other may access it, not owned by
             us, empty, too short or too large.
     """
-    path = Path(path)
     where = f"[ops.console] token_file {path}"
-    try:
-        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NOFOLLOW", 0))
-    except FileNotFoundError:
-        raise ConsoleTokenError(f"{where}: not found") from None
-    except OSError as exc:
-        raise ConsoleTokenError(f"{where}: cannot open: {exc.strerror}") from None
-    try:
-        st = os.fstat(fd)  # of the file we opened: no check-then-open race
-        if not stat.S_ISREG(st.st_mode):
-            raise ConsoleTokenError(f"{where}: not a regular file")
-        if st.st_mode & 0o077:
-            mode = stat.S_IMODE(st.st_mode)
-            raise ConsoleTokenError(
-                f"{where} has mode {mode:04o}: group or others may read it; refusing to serve"
-                f" commands. Fix: chmod 600 {path}"
-            )
-        if st.st_uid != os.geteuid():
-            raise ConsoleTokenError(
-                f"{where} is owned by uid {st.st_uid}, not by us ({os.geteuid()})"
-            )
-        raw = os.read(fd, _MAX_TOKEN_FILE + 1)
-    finally:
-        os.close(fd)
-    if len(raw) > _MAX_TOKEN_FILE:
-        raise ConsoleTokenError(f"{where}: larger than {_MAX_TOKEN_FILE} bytes")
+    raw = read_owner_only(
+        path,
+        what=where,
+        refusing="refusing to serve commands",
+        max_bytes=_MAX_TOKEN_FILE,
+        error=ConsoleTokenError,
+    )
     try:
         token = raw.decode("ascii").strip()
     except UnicodeDecodeError:
