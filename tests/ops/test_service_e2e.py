@@ -36,6 +36,17 @@ def _receive_until(sock: socket.socket, key: str) -> list[dict[str, str]]:
             return got
 
 
+def _mission(*args: str) -> subprocess.CompletedProcess[str]:
+    """``rovapp mission ARGS`` as the operator runs it."""
+    return subprocess.run(
+        [sys.executable, "-m", "rovapp", "mission", *args],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        check=False,
+    )
+
+
 def _receive_until_status(sock: socket.socket, prefix: str) -> str:
     """The first STATUS= line starting with ``prefix`` (bounded by the socket timeout)."""
     while True:
@@ -96,22 +107,9 @@ def test_run_against_sim_notifies_and_answers_status(tmp_path: Path, notify: soc
 
         # The operator's CLI over the same socket: exit codes, answers, the STATUS= line.
         sock = str(tmp_path / "status.sock")
-        mission = [sys.executable, "-m", "rovapp", "mission"]
-        refused = subprocess.run(
-            [*mission, "pause", "--socket", sock],
-            capture_output=True,
-            text=True,
-            timeout=60,
-            check=False,
-        )
+        refused = _mission("pause", "--socket", sock)
         assert refused.returncode == 1 and "not allowed in state idle" in refused.stdout
-        started = subprocess.run(
-            [*mission, "start", "--json", "--socket", sock],
-            capture_output=True,
-            text=True,
-            timeout=60,
-            check=False,
-        )
+        started = _mission("start", "--json", "--socket", sock)
         answer = json.loads(started.stdout)
         assert started.returncode == 0, answer
         assert answer["accepted"] and answer["state"] == "running"
@@ -119,25 +117,11 @@ def test_run_against_sim_notifies_and_answers_status(tmp_path: Path, notify: soc
         status = _receive_until_status(notify, "running")
         assert "armed" in status and "ALT_HOLD" in status
         assert query_status(tmp_path / "status.sock")["armed"] is True
-        paused = subprocess.run(
-            [*mission, "pause", "--socket", sock],
-            capture_output=True,
-            text=True,
-            timeout=60,
-            check=False,
-        )
+        paused = _mission("pause", "--socket", sock)
         assert paused.returncode == 0 and "state paused" in paused.stdout
-        stopped = subprocess.run(
-            [*mission, "stop", "--socket", sock],
-            capture_output=True,
-            text=True,
-            timeout=60,
-            check=False,
-        )
+        stopped = _mission("stop", "--socket", sock)
         assert stopped.returncode == 0 and "state idle" in stopped.stdout
-        bad = subprocess.run(
-            [*mission, "launch"], capture_output=True, text=True, timeout=60, check=False
-        )
+        bad = _mission("launch")
         assert bad.returncode == 2
 
         app.send_signal(signal.SIGTERM)
