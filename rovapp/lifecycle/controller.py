@@ -41,7 +41,7 @@ from rovapp.mission import Mission
 from rovapp.safety.config import Reaction
 from rovapp.safety.supervisor import SafetySupervisor
 from rovapp.safety.watch import RebootWatch
-from rovapp.vehicle.errors import CommandRejectedError, CommandTimeoutError
+from rovapp.vehicle.errors import VehicleError
 from rovapp.vehicle.output import OutputMode, OutputStage
 
 __all__ = ["ALLOWED", "LifecycleController"]
@@ -52,7 +52,9 @@ _STATUS_PERIOD_S = 1.0
 #: first HEARTBEAT can come before its first ATTITUDE (whose boot clock tells the reboot).
 #: Waiting costs nothing: a disarmed vehicle's thrusters are stopped by the autopilot.
 _DISARM_GRACE_S = 0.5
-_COMMAND_ERRORS = (CommandRejectedError, CommandTimeoutError, ConnectionError, ValueError)
+#: What a refused or unanswered arm / mode change raises (VehicleError: e.g. the MAVSDK backend
+#: cannot set ArduSub modes); each becomes a refusal reason, never a crash.
+_COMMAND_ERRORS = (VehicleError, ConnectionError, ValueError)
 
 #: Telemetry the lifecycle reads: the pilot's channels, and the boot clock (reboot signs).
 _WATCHED = frozenset({"RC_CHANNELS", "ATTITUDE"})
