@@ -326,7 +326,7 @@ def _check_start(config: Path) -> str | None:
     start = data.get("app", {}).get("start", "operator")
     if start != "operator":
         msg = (
-            f'{config}: app.start = {start!r}: the installed service arms only on an operator '
+            f"{config}: app.start = {start!r}: the installed service arms only on an operator "
             'START; set start = "operator" (immediate is for the simulator and tests)'
         )
         raise UsageError(msg)

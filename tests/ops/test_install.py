@@ -159,7 +159,7 @@ def test_a_config_that_starts_immediately_is_refused_before_anything_changes(
         target = source / "config.toml"
     target.write_text(target.read_text().replace('start = "operator"', 'start = "immediate"'))
     before = _snapshot(root)
-    with pytest.raises(UsageError, match=r'app.start = .immediate.: the installed service'):
+    with pytest.raises(UsageError, match=r"app.start = .immediate.: the installed service"):
         _install(source, root)
     assert _snapshot(root) == before
 
