@@ -6,6 +6,8 @@ import asyncio
 import math
 from typing import Any
 
+import pytest
+
 from rovapp.bus import Bus
 from rovapp.clock import VirtualClock
 from rovapp.messages import (
@@ -305,3 +307,70 @@ def test_a_hold_that_never_ends_aborts_after_hold_max_s() -> None:
     kinds = [e.fault for e in rig.sup.events if e.active]
     assert kinds == ["wall_too_close", "hold_timeout"]
     assert rig.mission.aborted and rig.sup.reaction() is Reaction.ABORT
+
+
+# What each reaction the config allows does while its fault is active: the gate's mode, what a
+# command becomes on its way to the autopilot, the mission's hooks, the disarm, and the latch.
+REACTION_EFFECTS = {
+    # reaction: (gate mode, the command as sent, mission held, mission aborted, disarmed, latched)
+    Reaction.NONE: (GateMode.PASS, "cmd", False, False, False, False),
+    Reaction.PAUSE_HOLD: (GateMode.NEUTRAL, None, True, False, False, False),
+    Reaction.NEUTRAL: (GateMode.NEUTRAL, None, False, False, False, False),
+    Reaction.ABORT: (GateMode.PASS, "cmd", False, True, False, True),
+    Reaction.SURFACE: (GateMode.SURFACE, "climb", False, True, False, True),
+    Reaction.DISARM: (GateMode.NEUTRAL, None, False, True, True, True),
+}
+
+
+def test_every_reaction_kind_has_its_expected_effect() -> None:
+    assert set(REACTION_EFFECTS) == set(Reaction)  # a new reaction kind needs a row here
+
+
+def depth_limit_rig(reaction: Reaction) -> Rig:
+    config = SafetyConfig.model_validate({"reactions": {"depth_limit": {"reaction": reaction}}})
+    return Rig(config)
+
+
+@pytest.mark.parametrize("reaction", list(Reaction))
+async def test_each_reaction_reaches_the_gate_the_mission_and_the_output(
+    reaction: Reaction,
+) -> None:
+    gate_mode, sent, held, aborted, disarmed, latched = REACTION_EFFECTS[reaction]
+    rig = depth_limit_rig(reaction)
+    rig.run(0.0, 1.0)
+    assert rig.gate.mode is GateMode.PASS
+    rig.run(1.05, 1.5, depth=3.2)  # below max_depth_m = 3.0
+    await asyncio.sleep(0)  # a disarm task runs
+    assert ("depth_limit", "depth") in rig.sup.active
+    assert rig.sup.reaction() is reaction
+    assert rig.gate.mode is gate_mode
+    cmd = FusedCommand(1.5, surge=0.4, heave=0.3, yaw=-0.2)
+    await rig.gate.write(cmd)
+    expected = {"cmd": cmd, None: None, "climb": FusedCommand(1.5, heave=-0.5)}[sent]
+    assert rig.writer.sent[-1] == expected
+    assert rig.mission.held is held
+    assert rig.mission.aborted is aborted
+    if aborted:
+        assert rig.mission.calls[-1] == "abort: failsafe depth_limit:depth"
+    assert rig.output.stops == (1 if disarmed else 0)
+    assert rig.sup.latched is (reaction if latched else Reaction.NONE)
+    status = rig.sup.status(1.5)
+    assert status.output == ("disarmed" if disarmed else gate_mode.value)
+
+    # The fault clears: the reversible reactions give the vehicle back, the latching ones stay.
+    rig.run(1.55, 2.5)
+    assert not rig.sup.active
+    assert rig.gate.mode is (gate_mode if latched else GateMode.PASS)
+    assert rig.mission.held is False
+    assert rig.output.stops == (1 if disarmed else 0)  # one disarm, never repeated
+
+
+@pytest.mark.parametrize("reaction", [Reaction.PAUSE_HOLD, Reaction.NEUTRAL])
+def test_a_reversible_reaction_that_lasts_past_hold_max_s_aborts(reaction: Reaction) -> None:
+    rig = depth_limit_rig(reaction)
+    rig.run(0.0, 1.0)
+    rig.run(1.05, 10.9, depth=3.2)  # 9.85 s: not yet
+    assert not rig.mission.aborted and rig.gate.mode is GateMode.NEUTRAL
+    rig.run(10.95, 12.0, depth=3.2)
+    assert [e.fault for e in rig.sup.events if e.active] == ["depth_limit", "hold_timeout"]
+    assert rig.mission.aborted and rig.sup.latched is Reaction.ABORT

@@ -105,6 +105,86 @@ def test_reset_forgets_frames_and_the_confirmation() -> None:
     assert w.confirmed is None and w.offer(sample(ch5=1700), 0.02) is None
 
 
+def test_the_watch_counts_what_the_operator_sees() -> None:
+    """samples / pilot_samples / neutral_interference / lapsed: the takeover's report."""
+    w = watch(confirm_window_s=0.25)
+    assert (w.samples, w.pilot_samples, w.neutral_interference, w.lapsed) == (0, 0, 0, 0)
+    w.sent(frame(ch5=1600), 0.0)
+    w.offer(sample(ch5=1600), 0.25)  # ours
+    w.offer(sample(ch5=1500), 0.5)  # a centred stick: suspect
+    w.offer(sample(ch5=1600), 1.0)  # ours again; the suspicion lapses
+    w.offer(sample(ch5=1510), 1.25)  # centred again: a second suspicion
+    assert not w.suspect(2.0)
+    assert w.samples == 4 and w.pilot_samples == 2
+    assert w.neutral_interference == 2 and w.lapsed == 2
+
+
+def test_the_confirm_window_includes_its_end() -> None:
+    w = watch(confirm_window_s=0.25)  # binary-exact times: no rounding at the boundary
+    w.sent(frame(ch5=1580), 0.0)
+    w.offer(sample(ch5=1700), 0.25)
+    assert w.suspect(0.5)  # exactly confirm_window_s after: still waiting
+    assert w.offer(sample(ch5=1700), 0.5) == "ch5=1700"  # and a second sample confirms
+
+
+def test_a_clean_sample_after_the_window_ends_the_suspicion() -> None:
+    w = watch(confirm_window_s=0.25)
+    w.sent(frame(ch5=1580), 0.0)
+    w.offer(sample(ch5=1700), 0.25)
+    assert w.offer(sample(ch5=1580), 0.75) is None  # ours: the stale suspicion lapses here
+    assert w.lapsed == 1 and not w.suspect(0.75)
+
+
+def test_tolerance_and_history_include_their_boundaries() -> None:
+    w = watch(tolerance_us=20, history_s=1.0, confirm_samples=1)
+    w.sent(frame(ch5=1600), 0.0)
+    w.sent(frame(ch5=1650), 1.0)  # the 0 s frame is exactly history_s old: still remembered
+    assert w.offer(sample(ch5=1620), 1.0) is None  # 20 µs off the 0 s frame: ours
+    assert w.offer(sample(ch5=1621), 1.0) == "ch5=1621"  # 21 µs off both: a pilot
+
+
+def test_the_centred_detail_includes_its_boundary() -> None:
+    w = watch(confirm_samples=1)
+    w.sent(frame(ch5=1600), 0.0)
+    assert w.offer(sample(ch5=1530), 0.04) == "ch5=1530 (centred: a GCS joystick at rest)"
+    w = watch(confirm_samples=1)
+    w.sent(frame(ch5=1600), 0.0)
+    assert w.offer(sample(ch5=1469), 0.04) == "ch5=1469"  # 31 µs: a real input
+    assert w.neutral_interference == 0
+
+
+@pytest.mark.parametrize(
+    ("pilot", "named"),
+    [
+        ({"ch4": 1200, "ch5": 1550}, "ch4=1200"),  # the strongest is below 1500
+        ({"ch3": 1800, "ch6": 1450}, "ch3=1800"),  # ... on the lower channel number
+    ],
+)
+def test_the_strongest_deviation_names_the_takeover(pilot: dict[str, int], named: str) -> None:
+    w = watch(confirm_samples=1)
+    w.sent(frame(ch3=1600, ch4=1600, ch5=1600, ch6=1600), 0.0)
+    reported = {"ch3": 1600, "ch4": 1600, "ch5": 1600, "ch6": 1600} | pilot
+    assert w.offer(sample(**reported), 0.04) == named
+
+
+def test_a_channel_without_a_value_does_not_hide_the_others() -> None:
+    w = watch(confirm_samples=1)
+    w.sent(frame(ch5=1600), 0.0)
+    # ch3 (the first channel rovapp drives) reports nothing; ch5 is a pilot's
+    assert w.offer(sample(ch3=0, ch5=1750), 0.04) == "ch5=1750"
+
+
+def test_reset_clears_a_pending_suspicion() -> None:
+    w = watch()
+    w.sent(frame(ch5=1600), 0.0)
+    w.offer(sample(ch5=1700), 0.01)
+    assert w.suspect(0.02)
+    w.reset()
+    assert not w.suspect(0.03)
+    w.sent(frame(ch5=1600), 0.04)
+    assert w.offer(sample(ch5=1700), 0.05) is None  # a fresh first sample, not the second
+
+
 def test_reboot_watch_heartbeat_gap_and_boot_clock() -> None:
     r = RebootWatch(1.6)
     r.heartbeat(0.0)

@@ -131,6 +131,25 @@ def test_fusion_never_uses_stale_commands_and_clips() -> None:
     assert fused.heave == 1.0  # clipped
 
 
+@pytest.mark.parametrize("dof", list(Dof))
+@pytest.mark.parametrize("sign", [1.0, -1.0])
+@pytest.mark.parametrize("deadband", [{}, None], ids=["no-deadband", "default-deadband"])
+def test_fusion_clips_at_both_signs_on_every_dof(
+    dof: Dof, sign: float, deadband: dict | None
+) -> None:
+    """Two behaviours at 0.8 each sum to 1.6: the published command is ±1, never beyond."""
+    cfg = ArbiterConfig() if deadband is None else ArbiterConfig(stick_deadband=deadband)
+    arbiter = Arbiter(cfg)
+    commands = [cmd(0.0, "a", **{dof.value: sign * 0.8}), cmd(0.0, "b", **{dof.value: sign * 0.8})]
+    fused = arbiter.fuse(0.0, commands, {})
+    assert getattr(fused, dof.value) == sign * 1.0
+    # Exactly at the limit stays there; just inside it is not rounded up to it.
+    at_limit = arbiter.fuse(0.0, [cmd(0.0, "a", **{dof.value: sign * 1.0})], {})
+    assert getattr(at_limit, dof.value) == sign * 1.0
+    inside = arbiter.fuse(0.0, [cmd(0.0, "a", **{dof.value: sign * 0.5})], {})
+    assert abs(getattr(inside, dof.value)) < 1.0
+
+
 def test_dead_band_is_skipped_past_but_zero_stays_zero() -> None:
     arbiter = Arbiter()  # default: 0.075 on sway, heave and yaw, none on surge
     fused = arbiter.fuse(0.0, [cmd(0.0, "h", yaw=0.01, heave=-0.5), cmd(0.0, "c", surge=0.05)], {})

@@ -134,6 +134,42 @@ async def test_a_corner_brakes_turns_and_reacquires_the_next_wall() -> None:
     assert status.wall == 2 and status.walls_in_circuit == 1 and status.corners_detected == 1
 
 
+async def follow_armed(rig: Rig) -> None:
+    """Into FOLLOW, past min_wall_time_s, with a wall label that arms the corner detector."""
+    rig.contour = (0, 0.1)
+    await rig.run(3.0, lambda m: m.phase is Phase.FOLLOW)
+    assert rig.mission.phase is Phase.FOLLOW
+    await rig.run(6.0)
+
+
+def test_the_corner_threshold_is_the_papers_decision_rule() -> None:
+    # The class with the larger averaged output: a corner at 0.5, not above it.
+    assert MissionConfig().corner_confidence == 0.5
+
+
+@pytest.mark.parametrize(
+    ("threshold", "confidence", "turns"),
+    [
+        (None, 0.5, True),  # the default 0.5: exactly at it is a corner
+        (None, 0.4999, False),  # just below it is not
+        (None, 0.51, True),
+        (0.7, 0.7, True),  # a configured threshold: the same boundary
+        (0.7, 0.6999, False),
+    ],
+)
+async def test_a_corner_at_exactly_the_threshold_turns_just_below_does_not(
+    threshold: float | None, confidence: float, turns: bool
+) -> None:
+    rig = Rig(fast() if threshold is None else fast(corner_confidence=threshold))
+    await follow_armed(rig)
+    rig.contour = (1, confidence)  # label 1 (corner) with that averaged confidence
+    await rig.run(2.0, lambda m: m.phase is not Phase.FOLLOW)
+    status = rig.mission.status(rig.clock.now())
+    assert rig.mission.phase is (Phase.TURN if turns else Phase.FOLLOW)
+    assert status.corners_detected == (1 if turns else 0)
+    assert status.corners_forced == 0
+
+
 async def test_backs_off_when_the_next_wall_is_too_close_to_turn() -> None:
     rig = Rig(fast())
     await rig.run(3.0, lambda m: m.phase is Phase.FOLLOW)

@@ -39,6 +39,57 @@ def test_clamps_gain_span_and_nan() -> None:
     assert command_to_channels(FusedCommand(0.0, surge=-9.0), OutputConfig())[4] == 1100
 
 
+@pytest.mark.parametrize("sign", [1, -1])
+def test_pwm_min_and_pwm_max_both_bind_on_every_dof(sign: int) -> None:
+    """A narrower PWM window than the 400 µs span: both ends clamp, on both stick directions.
+
+    With the defaults (1100..1900 and a 400 µs span) the PWM clamps never bind, so a window of
+    1200..1800 is the only way to see that neither end lets a full stick through.
+    """
+    cfg = OutputConfig(pwm_min=1200, pwm_max=1800)
+    full = FusedCommand(0.0, surge=sign * 1.0, sway=sign * 1.0, heave=sign * 1.0, yaw=sign * 1.0)
+    ch = command_to_channels(full, cfg)
+    # heave + is down: ch3 goes the other way from the rest (ArduSub's throttle: > 1500 is up)
+    high, low = (1800, 1200) if sign > 0 else (1200, 1800)
+    assert (ch[4], ch[5], ch[3]) == (high,) * 3
+    assert ch[2] == low
+    # Inside the window the clamps leave the value alone (0.25 · 400 µs = 100 µs).
+    quarter = command_to_channels(FusedCommand(0.0, surge=sign * 0.25), cfg)
+    assert quarter[4] == 1500 + sign * 100
+    # The window edges themselves are reachable, not one µs short.
+    edge = OutputConfig(pwm_min=1300, pwm_max=1700)
+    assert command_to_channels(FusedCommand(0.0, surge=sign * 0.5), edge)[4] == 1500 + sign * 200
+
+
+def test_pwm_clamps_hold_for_a_reversed_dof() -> None:
+    cfg = OutputConfig(
+        pwm_min=1250,
+        pwm_max=1750,
+        yaw=DofOutputConfig(channel=4, gain=2.0, reversed=True),
+    )
+    assert command_to_channels(FusedCommand(0.0, yaw=1.0), cfg)[3] == 1250  # reversed: low side
+    assert command_to_channels(FusedCommand(0.0, yaw=-1.0), cfg)[3] == 1750
+    assert command_to_channels(FusedCommand(0.0, yaw=0.25), cfg)[3] == 1300  # 2 · 0.25, flipped
+
+
+async def test_the_pwm_window_holds_on_the_wire() -> None:
+    """RC_CHANNELS_OVERRIDE frames the fake autopilot received stay inside pwm_min..pwm_max."""
+    output = OutputConfig(pwm_min=1200, pwm_max=1800)
+    async with fake_rig(VehicleConfig(output=output)) as rig:
+        await arm(rig)
+        _, task = start(rig)
+        await rig.clock.advance(0.0)
+        await drive(rig, 0.5, surge=-1.0, sway=1.0, heave=-1.0, yaw=-1.0)
+        # ch3 throttle (heave -1 = up: high), ch4 yaw, ch5 forward, ch6 lateral
+        assert rig.fake.overrides[-1].channels[2:6] == (1800, 1200, 1200, 1800)
+        await drive(rig, 0.5, surge=1.0, sway=-1.0, heave=1.0, yaw=1.0)
+        assert rig.fake.overrides[-1].channels[2:6] == (1200, 1800, 1800, 1200)
+        sent = [v for o in rig.fake.overrides for v in o.channels[2:6]]
+        assert min(sent) == 1200 and max(sent) == 1800
+        task.cancel()
+        await run_until(rig.clock, task.done)
+
+
 def test_duplicate_channels_are_a_config_error() -> None:
     with pytest.raises(ValueError, match="own channel"):
         OutputConfig(sway=DofOutputConfig(channel=5))
