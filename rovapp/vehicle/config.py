@@ -7,11 +7,13 @@ overrides, ACKs come back within 10 ms, overrides expire after ``RC_OVERRIDE_TIM
 
 from __future__ import annotations
 
+import ipaddress
 from typing import Literal
 
-from pydantic import Field, field_validator, model_validator
+from pydantic import Field, ValidationInfo, field_validator, model_validator
 
 from rovapp.models import StrictModel
+from rovapp.vehicle.transports import parse_peer
 
 __all__ = [
     "DEFAULT_STREAMS",
@@ -126,6 +128,11 @@ class VehicleConfig(StrictModel):
         pattern=r"^(udpin|udpout|tcp|serial|memory):.+$",
         description="udpin:HOST:PORT, udpout:HOST:PORT, tcp:HOST:PORT or serial:DEVICE:BAUD",
     )
+    peer: str = Field(
+        "",
+        description="udpin only: the one HOST:PORT (an IP address) to talk to, fixed up front;"
+        " empty: lock onto the first address that sends the autopilot's HEARTBEAT",
+    )
     source_system: int = Field(255, ge=1, le=255, description="our sysid: ArduSub's GCS id")
     source_component: int = Field(191, ge=1, le=255, description="MAV_COMP_ID_ONBOARD_COMPUTER")
     target_system: int = Field(1, ge=1, le=255, description="the autopilot's sysid (MAV_SYSID)")
@@ -205,6 +212,31 @@ class VehicleConfig(StrictModel):
                 raise ValueError(msg)
         return streams
 
+    @field_validator("peer")
+    @classmethod
+    def _check_peer(cls, peer: str, info: ValidationInfo) -> str:
+        if not peer:
+            return peer
+        host, _ = parse_peer(peer)  # ValueError: the rule, for the config error
+        connection = info.data.get("connection")  # absent when it failed its own check
+        if connection is None:
+            return peer
+        kind, _, rest = connection.partition(":")
+        if kind != "udpin":
+            msg = (
+                f"peer needs a udpin: connection (connection = {connection!r} talks to one"
+                " address already); remove peer or listen with udpin:HOST:PORT"
+            )
+            raise ValueError(msg)
+        try:
+            bind = ipaddress.ip_address(rest.rpartition(":")[0].strip("[]"))
+        except ValueError:
+            return peer  # a host name to bind to: the socket decides
+        if bind.version != ipaddress.ip_address(host).version:
+            msg = f"a udpin socket on {bind} never hears from {host} (IPv4 and IPv6 differ)"
+            raise ValueError(msg)
+        return peer
+
     @field_validator("telemetry")
     @classmethod
     def _check_telemetry(cls, names: tuple[str, ...]) -> tuple[str, ...]:
@@ -219,5 +251,8 @@ class VehicleConfig(StrictModel):
             raise ValueError(msg)
         if self.direct_thrusters and self.backend != "pymavlink":
             msg = "direct_thrusters needs backend = 'pymavlink'"
+            raise ValueError(msg)
+        if self.peer and self.backend != "pymavlink":
+            msg = "peer needs backend = 'pymavlink' (MAVSDK picks its own peer)"
             raise ValueError(msg)
         return self

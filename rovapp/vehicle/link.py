@@ -28,7 +28,7 @@ import structlog
 from rovapp.bus import Bus
 from rovapp.clock import Clock, next_tick
 from rovapp.messages import Attitude, MavlinkTelemetry, SimTruth, Topics, VehicleStatus
-from rovapp.safety.signing import check_signing_mismatch, enable_signing
+from rovapp.safety.signing import check_signing_mismatch, enable_signing, load_signing_key
 from rovapp.tasks import TaskSet
 from rovapp.vehicle.commands import LinkCommands
 from rovapp.vehicle.config import VehicleConfig
@@ -40,11 +40,14 @@ from rovapp.vehicle.session import (
     numeric_fields,
 )
 from rovapp.vehicle.transports import (
+    PeerLock,
     TcpTransport,
     Transport,
     TransportClosedError,
     UdpTransport,
     open_transport,
+    parse_peer,
+    parse_uri,
 )
 
 __all__ = ["LINK_MESSAGES", "VehicleLink", "wait_with_clock"]
@@ -59,6 +62,7 @@ LINK_MESSAGES: frozenset[str] = frozenset(
 )
 
 _MONITOR_PERIOD_S = 0.1
+_RELOCK_GRACE_S = 1.0  # udpin: how long the link is down before another address may take over
 
 
 async def wait_with_clock(fut: asyncio.Future[T], timeout_s: float, clock: Clock) -> T | None:
@@ -121,6 +125,7 @@ class VehicleLink(LinkCommands):
         self._telemetry = frozenset(config.telemetry)
         self._transport = transport
         self._owned: UdpTransport | TcpTransport | None = None
+        self._probe_key: bytes | None = None  # the signing key, for the udpin peer check
         self._tasks = TaskSet(self.log, "vehicle task failed")
         self._acks: dict[int, asyncio.Future[int]] = {}
         self._command_locks: dict[int, asyncio.Lock] = {}
@@ -177,8 +182,9 @@ class VehicleLink(LinkCommands):
         if self.config.signing_key_file:
             # Before any byte moves: a bad key file refuses to start (SigningKeyError).
             enable_signing(self.session, self.config)
+            self._probe_key = load_signing_key(self.config.signing_key_file)
         if self._transport is None:
-            self._owned = await open_transport(self.config.connection)
+            self._owned = await open_transport(self.config.connection, lock=self._peer_lock())
             self._transport = self._owned
         self._tasks.spawn(self._reader(), "vehicle.link.reader")
         self._tasks.spawn(self._heartbeat_loop(), "vehicle.link.heartbeat")
@@ -204,7 +210,66 @@ class VehicleLink(LinkCommands):
             await self._owned.aclose()
             self._owned = None
 
+    def _peer_lock(self) -> PeerLock | None:
+        # udpin only: udpout, TCP and serial talk to one address by construction.
+        if parse_uri(self.config.connection).kind != "udpin":
+            return None
+        return PeerLock(
+            self.carries_autopilot_heartbeat,
+            pinned=parse_peer(self.config.peer) if self.config.peer else None,
+            # A re-lock needs the link lost, and lost for a second already: the output stage
+            # and the supervisor (who poll link_up) have reacted, so a stranger can only take
+            # over what the failsafes have given up (docs/vehicle-link.md, "udpin peer").
+            relock_after_s=self.config.heartbeat_timeout_s + _RELOCK_GRACE_S,
+            may_relock=lambda: not self.link_up,
+            now=self.clock.now,
+            log=self.log,
+        )
+
+    def carries_autopilot_heartbeat(self, data: bytes) -> bool:
+        """True when ``data``, parsed on its own, is clean MAVLink with the autopilot's HEARTBEAT.
+
+        The ``udpin`` peer check (:class:`~rovapp.vehicle.transports.PeerLock`): a datagram
+        from an address not trusted yet is parsed by a throw-away session, so that neither its
+        frames nor a partial frame it ends with reach :attr:`session` (pymavlink would carry
+        the partial frame over into the next datagram and swallow the autopilot's frames). It
+        passes only with a HEARTBEAT of a submarine from ``target_system``/``target_component``
+        (what makes :attr:`autopilot`), no undecodable bytes and no partial frame; on a signed
+        link the HEARTBEAT must carry our key's signature (the replay rules apply once the
+        datagram reaches the session).
+        """
+        cfg = self.config
+        probe = MavlinkSession(
+            source_system=cfg.source_system,
+            source_component=cfg.source_component,
+            target_system=cfg.target_system,
+            target_component=cfg.target_component,
+            decode=(),  # HEARTBEAT only: other frames are framed, not decoded
+        )
+        if self._probe_key is not None:
+            probe.enable_signing(
+                self._probe_key,
+                link_id=cfg.signing_link_id,
+                timestamp=0,  # the HMAC alone: the probe has no stream history to judge by
+                accept_unsigned=cfg.signing_accept_unsigned,
+            )
+        probe.receive(data, 0.0)
+        leftover = probe._rx.buf_len()  # pymavlink's count of buffered, unparsed bytes
+        return probe.autopilot is not None and not probe.bad_frames and not leftover
+
     # -- state ----------------------------------------------------------------------------------
+    @property
+    def peer_lock(self) -> PeerLock | None:
+        """The ``udpin`` transport's peer lock (peer, counters); ``None`` on other transports."""
+        transport = self._transport
+        return transport.lock if isinstance(transport, UdpTransport) else None
+
+    @property
+    def stranger_datagrams(self) -> int:
+        """Datagrams dropped because they came from another address than the peer (udpin)."""
+        lock = self.peer_lock
+        return 0 if lock is None else lock.strangers
+
     @property
     def link_up(self) -> bool:
         """True while the autopilot's HEARTBEAT is fresh."""
@@ -386,4 +451,6 @@ class VehicleLink(LinkCommands):
             await self.request_streams()
 
     def __repr__(self) -> str:
-        return f"<VehicleLink {self.config.connection} up={self.link_up} {self.session!r}>"
+        lock = self.peer_lock
+        peer = "" if lock is None else f" {lock!r}"
+        return f"<VehicleLink {self.config.connection} up={self.link_up}{peer} {self.session!r}>"

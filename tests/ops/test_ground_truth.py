@@ -265,7 +265,8 @@ def test_run_against_sim_over_udp_records_the_truth(tmp_path: Path) -> None:
     notify = socket.socket(socket.AF_UNIX, socket.SOCK_DGRAM)
     notify.bind(str(tmp_path / "notify.sock"))
     notify.settimeout(60)
-    env = {**os.environ, "NOTIFY_SOCKET": str(tmp_path / "notify.sock")}
+    # WatchdogSec=2s: a ping every second of control cycles, the clock this test waits on
+    env = {**os.environ, "NOTIFY_SOCKET": str(tmp_path / "notify.sock"), "WATCHDOG_USEC": "2000000"}
     sim = subprocess.Popen(
         [sys.executable, "-c", SIM_MAIN, str(tmp_path / "sim.toml")],
         stdout=subprocess.DEVNULL,
@@ -280,6 +281,11 @@ def test_run_against_sim_over_udp_records_the_truth(tmp_path: Path) -> None:
     try:
         while b"READY=1" not in notify.recv(65536):  # bounded by the socket timeout
             pass
+        # The link is ready at the autopilot's first HEARTBEAT (nothing from it is parsed
+        # before: the udpin peer lock); two watchdog pings later ~1 s of truth is recorded.
+        pings = 0
+        while pings < 2:
+            pings += notify.recv(65536).count(b"WATCHDOG=1")
         app.send_signal(signal.SIGTERM)
         assert app.wait(timeout=30) == 0
     finally:
@@ -294,7 +300,7 @@ def test_run_against_sim_over_udp_records_the_truth(tmp_path: Path) -> None:
                 proc.wait()
     items = list(read_recording(sorted((tmp_path / "rec").glob("rovapp-*.mcap"))))
     truths = [i.message for i in items if i.topic is Topics.GROUND_TRUTH]
-    # READY needs every driver's first data, so the link has been up for a while: 10 Hz truth.
+    # At least ~1 s of the simulator's 10 Hz truth.
     assert len(truths) >= 5
     assert all(t.label in (0, 1) and 1 <= t.followed_wall <= 4 for t in truths)
     assert truths == sorted(truths, key=lambda t: t.sim_time_s)
