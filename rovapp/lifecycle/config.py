@@ -40,7 +40,7 @@ class TakeoverConfig(StrictModel):
         "waiting for confirmation, then carries on",
     )
     rc_channels_hz: float = Field(
-        25.0,
+        50.0,
         ge=2.0,
         le=100.0,
         description="RC_CHANNELS rate requested from the autopilot (added to [vehicle] streams "

@@ -229,6 +229,8 @@ class LifecycleController:
         """Neutral frames first, then the mode, then arm; on any refusal hand back at once."""
         self.watch.reset()
         self._reboot.clear()
+        if self.supervisor is not None:
+            self.supervisor.new_run()
         await self.output.set_mode(OutputMode.NEUTRAL)
         try:
             if self.flight_mode is not None:

@@ -502,6 +502,15 @@ class SafetySupervisor:
         )
         return max(current, self.latched, key=_SEVERITY.__getitem__)
 
+    def new_run(self) -> None:
+        """A new START: the dead-thruster check forgets the turns of earlier runs.
+
+        Its window (``yaw_window_s``, 60 s) would otherwise judge a fresh run by the last one's
+        samples, and by the idle time's, when the vehicle did not drive at all.
+        """
+        t = self.config.thrusters
+        self.thrusters = ThrusterWatch(t) if t.enabled else None
+
     def clear_latch(self) -> None:
         """Forget the latched reaction (an operator STOP: the run it ended is over).
 

@@ -383,7 +383,8 @@ class OutputStage:
                     self.frames += 1
                     self.last_drive_at = now
                 else:
-                    if fresh_before and mode is OutputMode.DRIVE:
+                    # a trip is a stale command, not the stop latch making the frame neutral
+                    if fresh_before and mode is OutputMode.DRIVE and not self._latched:
                         self.watchdog_trips += 1
                         self.log.warning(
                             "no fresh command: neutral", deadline_s=self.config.watchdog_s

@@ -2,8 +2,8 @@
 
 The pilot is a second GCS on the emulated ArduSub (:class:`rovapp.sim.pilot.ScriptedPilot`):
 MANUAL_CONTROL at 25 Hz from sysid 255, as QGroundControl and Cockpit send it. The takeover
-time is measured on the autopilot's side: from the pilot's first off-centre MANUAL_CONTROL to
-the last RC_CHANNELS_OVERRIDE from rovapp that set a value (``last_override_at``).
+time is from the pilot's first off-centre MANUAL_CONTROL to rovapp's last frame that carried a
+command (``OutputStage.last_drive_at``; the same virtual clock).
 """
 
 from __future__ import annotations
@@ -36,7 +36,8 @@ async def test_joystick_input_makes_rovapp_yield_within_the_bound(seed: int) -> 
         pilot.hold_sticks(x=800)
         await sc.at(26.0)
         marks["first_input"] = pilot.first_input or 0.0
-        marks["last_drive"] = sc.runner.autopilot.last_override_at
+        # the last frame that carried a command (the yield's neutral frame does not)
+        marks["last_drive"] = sc.lifecycle.output.last_drive_at or 0.0
         marks["frames_at_26"] = sc.runner.autopilot.rc_override_frames
 
     sc, result = await run_operator(script, seed=seed, run_s=30.0)
