@@ -43,10 +43,11 @@ from rovapp.safety.supervisor import SafetySupervisor
 from rovapp.safety.watch import RebootWatch
 from rovapp.vehicle.errors import VehicleError
 from rovapp.vehicle.output import OutputMode, OutputStage
+from rovapp.wakeup import Wakeup
 
 __all__ = ["ALLOWED", "LifecycleController"]
 
-_TICK_S = 0.05
+_TICK_S = 0.1
 _STATUS_PERIOD_S = 1.0
 #: A disarm is the pilot's only if no reboot sign follows within this: a rebooted autopilot's
 #: first HEARTBEAT can come before its first ATTITUDE (whose boot clock tells the reboot).
@@ -138,6 +139,7 @@ class LifecycleController:
         self._lock = asyncio.Lock()
         self._last_status = -math.inf
         self._disarm_seen: float | None = None
+        self._takeover: str | None = None  # a confirmed takeover's detail, for the loop
         if supervisor is not None:
             supervisor.engaged = self._engaged
         if start == "operator":
@@ -337,48 +339,55 @@ class LifecycleController:
 
     # -- the service ----------------------------------------------------------------------------
     async def run(self, ready: asyncio.Event) -> None:
-        """Watch for the pilot and the mission's end until cancelled."""
+        """Watch for the pilot and the mission's end until cancelled.
+
+        RC_CHANNELS samples are judged as they are published (a bus watch: no task switch per
+        sample, 50 a second); a confirmed takeover wakes the loop at once, which yields in the
+        same event-loop pass. The rest (HEARTBEAT signs, the mission's end, the status) is
+        checked every ``_TICK_S`` on the shared tick grid.
+        """
         rc: BoundedQueue[MavlinkTelemetry] = self.bus.queue(
             Topics.TELEMETRY, "lifecycle", 64, accept=lambda m: m.name in _WATCHED
         )
+        wake = Wakeup(self.clock)
+        watch = self.bus.watch((Topics.TELEMETRY.name,), lambda: self._judge(rc, wake))
         if self.start_policy == "immediate":
             self._answer("start", "config (start = immediate)", True, [])
         self._publish(self.clock.now())
         ready.set()
         try:
-            async with asyncio.TaskGroup() as tg:
-                tg.create_task(self._tick_loop(), name="lifecycle.tick")
-                if self.takeover.enabled:
-                    tg.create_task(self._rc_loop(rc), name="lifecycle.takeover")
+            while True:
+                await wake.wait_until(next_tick(self.clock.now(), _TICK_S))
+                if self._lock.locked():
+                    continue  # a command is under way; it sees to the vehicle
+                async with self._lock:
+                    if self._takeover is not None and self._engaged():
+                        await self._yield_to_pilot(f"rc_channels {self._takeover}")
+                    self._takeover = None
+                    await self._tick(self.clock.now())
         finally:
+            watch.close()
             rc.close()
 
-    async def _rc_loop(self, rc: BoundedQueue[MavlinkTelemetry]) -> None:
-        """Every RC_CHANNELS sample at once: the takeover must not wait for a tick."""
-        while True:
-            msg = await rc.get()
+    def _judge(self, rc: BoundedQueue[MavlinkTelemetry], wake: Wakeup) -> None:
+        """Every RC_CHANNELS sample at once (runs inside ``Bus.publish``: quick, no raise)."""
+        while (msg := rc.poll()) is not None:
             if msg.name == "ATTITUDE":
                 boot_ms = msg.fields.get("time_boot_ms")
                 if boot_ms is not None:
                     self._reboot.boot_time(boot_ms, msg.stamp)
+                continue
+            if not self.takeover.enabled or self._takeover is not None:
                 continue
             if self._lock.locked() or not self._engaged() or self.output.latched:
                 continue
             now = self.clock.now()
             detail = self.watch.offer(msg.fields, now)
             if detail is not None:
-                async with self._lock:
-                    if self._engaged():
-                        await self._yield_to_pilot(f"rc_channels {detail}")
+                self._takeover = detail
+                wake.set()
             elif self.watch.suspect(now):
                 self.output.hold_back(now + self.takeover.confirm_window_s)
-
-    async def _tick_loop(self) -> None:
-        while True:
-            if not self._lock.locked():
-                async with self._lock:
-                    await self._tick(self.clock.now())
-            await self.clock.sleep_until(next_tick(self.clock.now(), _TICK_S))
 
     async def _tick(self, now: float) -> None:
         state = self.link.autopilot
