@@ -291,7 +291,13 @@ class LifecycleController:
 
     # -- transitions ----------------------------------------------------------------------------
     async def _end_run(self) -> None:
-        """Neutral, then disarm, then release the channels: rovapp is done with the vehicle."""
+        """Neutral, then disarm, then release the channels: rovapp is done with the vehicle.
+
+        Not commanding (idle, the pilot's vehicle): disarm only, no frame on their channels.
+        """
+        if self.output.mode is OutputMode.OFF and not self.output.latched:
+            await self.output.disarm()
+            return
         await self.output.safe_stop()
         await self.output.set_mode(OutputMode.OFF)
 

@@ -430,8 +430,15 @@ class OutputStage:
         except ConnectionError:
             self.log.error("transport closed before neutral could be sent")
             return
-        state = self.link.autopilot
-        if not self.config.disarm_on_stop or state is None or self._disarmed:
+        if self.config.disarm_on_stop and not self._disarmed:
+            await self.disarm()
+
+    async def disarm(self) -> None:
+        """Disarm (forced if refused), without any frame: an operator STOP while not engaged.
+
+        Neutral frames would hold channels rovapp is not commanding for RC_OVERRIDE_TIME.
+        """
+        if self.link.autopilot is None:
             return
         # Disarm even when the last HEARTBEAT said disarmed: it may be up to 1 s old (an arm
         # can be in flight), and ArduSub ACKs a disarm while disarmed with 0 and no side effect.

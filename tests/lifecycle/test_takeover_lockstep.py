@@ -165,3 +165,23 @@ async def test_a_restart_after_a_link_loss_comes_back_idle_never_armed() -> None
     assert after and not any(s.armed for s in after)
     assert after[0].overrides == after[-1].overrides  # the fresh service sent nothing
     assert sc.lifecycle.state.value == "idle"
+
+
+async def test_stop_while_the_pilot_drives_disarms_without_touching_the_channels() -> None:
+    frames: dict[str, int] = {}
+
+    async def script(sc: Scenario) -> None:
+        pilot = sc.add_pilot()
+        await _start(sc)
+        await sc.at(15.0)
+        pilot.hold_sticks(x=800)
+        await sc.at(17.0)
+        assert sc.lifecycle.state.value == "pilot"
+        frames["before"] = sc.runner.autopilot.rc_override_frames
+        answer = await sc.command("stop")  # the operator's explicit order
+        assert answer.accepted and answer.state == "idle"
+        frames["after"] = sc.runner.autopilot.rc_override_frames
+
+    sc, _ = await run_operator(script, run_s=20.0)
+    assert frames["after"] == frames["before"]  # no neutral holding the pilot's channels
+    assert not sc.samples[-1].armed

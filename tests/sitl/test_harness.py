@@ -112,6 +112,9 @@ def test_no_frame_holds_until_rc_override_time(
     override_client: OverrideClient, observer: Observer, pilot: GcsPilot
 ) -> None:
     """Just stopping: ArduSub holds the last override for RC_OVERRIDE_TIME (3 s)."""
+    # Once (1 run in 3) the channels went neutral ~2 ms after the last frame, ~2 s after boot:
+    # something in the firmware's start-up resets them. Measure after start-up is over.
+    observer.wait_rc(lambda s: s.boot_ms >= 6000, timeout=15.0, what="6 s after boot")
     arm(pilot, observer)
     hold_until_applied(override_client, observer, HOLD4)
     override_client.stop_sending()
