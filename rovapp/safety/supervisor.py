@@ -33,6 +33,7 @@ from rovapp.messages import FailsafeEvent, SafetyStatus, SensorHealth, Topics
 from rovapp.safety.config import FaultRule, Reaction, SafetyConfig
 from rovapp.safety.gate import GateMode, SafetyGate
 from rovapp.safety.thrusters import ThrusterWatch
+from rovapp.safety.wall import WallWatch
 from rovapp.safety.watch import RebootWatch, SensorWatch, leak_reported
 from rovapp.vehicle.session import AutopilotState
 
@@ -62,16 +63,10 @@ _EVENTS_KEPT = 1000
 #: response (the app decodes these whatever ``[vehicle] telemetry`` lists).
 SUPERVISOR_TELEMETRY = frozenset({"SYS_STATUS", "ATTITUDE", "SERVO_OUTPUT_RAW"})
 _HEALTH_NAMES = {"compass": "heading"}
-_HEADINGS_KEPT = 4096
 
 
 def _always() -> bool:
     return True
-
-
-#: The Ping1D's wall-check hysteresis: no phantom to ride through (it reports nothing inside
-#: its blind zone), and its normal readings sit just above the sonar's wider band.
-_PING1D_HYSTERESIS_M = 0.05
 
 
 class SupervisedLink(Protocol):
@@ -192,9 +187,7 @@ class SafetySupervisor:
         self._seen_link = False
         self._seen_armed = False
         self._leak = False
-        self._close_since: float | None = None
-        # (stamp, degrees) of the wall check's turn window; bounded in case nobody prunes it.
-        self._headings: deque[tuple[float, float]] = deque(maxlen=_HEADINGS_KEPT)
+        self.wall = WallWatch(config)
         self._last_status = -math.inf
         self._disarm_task: asyncio.Task[None] | None = None
         self._reboot = RebootWatch(reboot_gap_s)
@@ -309,7 +302,7 @@ class SafetySupervisor:
                     value = msg.heading_deg
                     deg = float(msg.heading_deg)
                     if math.isfinite(deg) and self.config.min_wall_distance_m > 0:
-                        self._headings.append((msg.stamp, deg))
+                        self.wall.heading(msg.stamp, deg)
                 else:
                     value = msg.depth_m
                 self.watches[name].offer(value, msg.stamp)
@@ -377,73 +370,9 @@ class SafetySupervisor:
         if depth is not None and depth.depth_m > c.max_depth_m:
             found[("depth_limit", "depth")] = (r.depth_limit, f"{depth.depth_m:.2f} m")
         if c.min_wall_distance_m > 0:
-            self._check_wall(found, now)
-
-    def _check_wall(self, found: dict[tuple[str, str], tuple[FaultRule, str]], now: float) -> None:
-        """Wall too close: the followed wall nearer than ``min_wall_distance_m``, ``wall_hold_s``.
-
-        Two things keep this honest. The Ping360 blanks below 0.3 m and, with the wall inside
-        that, reports the wall-vehicle-wall echo (twice the distance: up to ~0.6 m): so a close
-        episode starts below the threshold and, on the sonar, lasts until the range is
-        ``wall_clear_margin_m`` past it — a phantom above the threshold neither restarts the
-        hold nor clears the fault. (The Ping1D reports nothing inside its blind zone, and reads
-        0.17 m less than the sonar, so its normal 0.5-0.7 m must not hold an episode: it clears
-        at the plain hysteresis.) And a corner turn swings the next wall into the side beams,
-        close by design of the corner (the mission's front-distance net turns at
-        ``front_stop_m``) and receding as the wall-distance behaviour takes over: readings
-        taken while the heading swung more than ``wall_turn_deg`` within ``wall_turn_window_s``
-        do not count.
-        """
-        c, r = self.config, self.config.reactions
-        ranges = self._wall_ranges(now)
-        turning = self._heading_swing(now) > c.wall_turn_deg
-        near = [(d, what) for d, what, clear in ranges if d < clear]
-        if turning or not near:
-            self._close_since = None
-            return
-        if self._close_since is None:
-            if not any(d < c.min_wall_distance_m for d, _ in near):
-                return  # in a hysteresis band, but no close episode to continue
-            self._close_since = now
-        if now - self._close_since >= c.wall_hold_s:
-            d, what = min(near, key=lambda x: x[0])  # ties: the first (180°)
-            by = "ping1d" if what is None else f"sonar {what:g}°"
-            found[("wall_too_close", "wall")] = (r.wall_too_close, f"{d:.2f} m ({by})")
-
-    def _wall_ranges(self, now: float) -> list[tuple[float, float | None, float]]:
-        """Fresh ranges to the followed wall: (metres, sonar angle or ``None``, clear level).
-
-        ``None`` stands for the Ping1D. This runs every check, so labels wait for a fault.
-
-        The sonar beams within ``wall_beam_tolerance_deg`` of perpendicular (180°) and the
-        Ping1D (its beam looks at the followed wall); the forward beams see the next wall at
-        corners, which is the mission's front-distance net's business.
-        """
-        c = self.config
-        sonar_clear = c.min_wall_distance_m + c.wall_clear_margin_m
-        seen: list[tuple[float, float | None, float]] = []
-        scan = self.bus.last(Topics.SONAR)
-        if scan is not None and now - scan.stamp <= c.wall_max_age_s:
-            seen += [
-                (d, a, sonar_clear)
-                for a, d in zip(scan.angles_deg, scan.ranges_m, strict=False)
-                if abs(a - 180.0) <= c.wall_beam_tolerance_deg and math.isfinite(d) and d >= 0
-            ]
-        ping = self.bus.last(Topics.PING1D)
-        fresh = ping is not None and now - ping.stamp <= c.wall_max_age_s
-        if ping is not None and fresh and math.isfinite(ping.distance_m) and ping.distance_m >= 0:
-            seen.append((ping.distance_m, None, c.min_wall_distance_m + _PING1D_HYSTERESIS_M))
-        return seen
-
-    def _heading_swing(self, now: float) -> float:
-        """Largest heading change, degrees, between now and any reading in the turn window."""
-        window = self.config.wall_turn_window_s
-        while self._headings and self._headings[0][0] < now - window:
-            self._headings.popleft()
-        if not self._headings:
-            return 0.0
-        last = self._headings[-1][1]
-        return max(abs((last - h + 180.0) % 360.0 - 180.0) for _, h in self._headings)
+            close = self.wall.check(now, self.bus.last(Topics.SONAR), self.bus.last(Topics.PING1D))
+            if close is not None:
+                found[("wall_too_close", "wall")] = (r.wall_too_close, close)
 
     # -- transitions and reactions ------------------------------------------------------------
     def _transition(self, found: dict[tuple[str, str], tuple[FaultRule, str]], now: float) -> None:
