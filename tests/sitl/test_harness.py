@@ -112,11 +112,15 @@ def test_no_frame_holds_until_rc_override_time(
     override_client: OverrideClient, observer: Observer, pilot: GcsPilot
 ) -> None:
     """Just stopping: ArduSub holds the last override for RC_OVERRIDE_TIME (3 s)."""
-    # Once (1 run in 3) the channels went neutral ~2 ms after the last frame, ~2 s after boot:
-    # something in the firmware's start-up resets them. Measure after start-up is over.
-    observer.wait_rc(lambda s: s.boot_ms >= 6000, timeout=15.0, what="6 s after boot")
     arm(pilot, observer)
     hold_until_applied(override_client, observer, HOLD4)
+    # Sometimes (2 runs in 5) the firmware dropped the override right after it first showed,
+    # and with no frame after that the channels stayed neutral; so hold a second and stop only
+    # once the last half second showed the override throughout.
+    steady = time.time() + 1.0
+    observer.wait_rc(lambda s: s.t >= steady, since=steady, timeout=3.0, what="1 s of hold")
+    recent = observer.rc_channels(since=steady - 0.5)
+    assert recent and all(rovapp_channels(s) == (1550, 1450, 1600, 1550) for s in recent)
     override_client.stop_sending()
     last = override_client.last_sent_at
     assert last is not None

@@ -1,129 +1,41 @@
-"""Test support for runs against the real ArduSub firmware (SITL): launcher, pilot, observer.
+"""MAVLink clients of the SITL firmware: the GCS pilot, the observer, rovapp's stand-in.
 
-The firmware is not part of rovapp. A developer builds it from ArduPilot's sources
-(``./waf configure --board sitl && ./waf sub``) and points :data:`SITL_ENV` at a launcher script
-(``run-sitl``) that starts it on loopback with MAVLink TCP servers on ``5760 + 10·N`` (SERIAL0),
-``5762 + 10·N`` (SERIAL1) and ``5763 + 10·N`` (SERIAL2) for ``SITL_INSTANCE=N``. Each TCP server
-takes one client at a time, so every client here gets its own port:
-
-- :class:`SitlProcess` starts the launcher on a free instance, waits (bounded) for the firmware's
-  first HEARTBEAT and, on exit, ends the launcher's whole process group.
-- :class:`GcsPilot` is a topside pilot (sysid 255, compid 190): 1 Hz GCS HEARTBEAT, MANUAL_CONTROL
-  at 25 Hz when told, and COMMAND_LONG mode changes, arm and disarm.
-- :class:`Observer` watches what the firmware reports (RC_CHANNELS, SERVO_OUTPUT_RAW, HEARTBEAT,
-  STATUSTEXT) at a requested rate, from a sysid that is not the GCS's so it never counts as one.
-- :class:`OverrideClient` stands in for rovapp's output stage (sysid 255, compid 191):
-  RC_CHANNELS_OVERRIDE at a fixed rate and the one release frame.
-
-Every client runs its own thread (socket reads and the periodic sends) and stamps what it sends
-and receives with wall-clock :func:`time.time`, so samples of different clients compare
-directly. Every wait is bounded; timeouts raise :class:`SitlTimeoutError`.
-
-pymavlink decides between MAVLink 1 and 2 process-wide (``MAVLINK20`` in the environment) and
-flips that switch when a connection first sees a MAVLink 2 frame. The clients here pin their own
-connection to the MAVLink 2 codec instead, so they neither depend on nor change that global.
+See :mod:`rovapp.testing_sitl` for the whole picture.
 """
 
 from __future__ import annotations
 
 import contextlib
-import fcntl
-import functools
 import math
-import os
 import queue
 import select
-import shutil
-import signal
 import socket
-import subprocess
-import sys
-import tempfile
 import threading
 import time
-import weakref
-from collections.abc import Callable, Iterator, Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
-from pathlib import Path
 from types import TracebackType
-from typing import IO, Any, Protocol, Self, TypeVar
+from typing import Any, Protocol, Self, TypeVar
 
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
-__all__ = [
-    "ARDUSUB_MODES",
-    "CHANNEL_FORWARD",
-    "CHANNEL_LATERAL",
-    "CHANNEL_THROTTLE",
-    "CHANNEL_YAW",
-    "NEUTRAL_PWM",
-    "RC_IGNORE",
-    "RC_RELEASE",
-    "ROVAPP_CHANNELS",
-    "SITL_ENV",
-    "CommandAck",
-    "GcsPilot",
-    "HeartbeatSample",
-    "MavClient",
-    "Observer",
-    "OverrideClient",
-    "Sample",
-    "SitlError",
-    "SitlPorts",
-    "SitlProcess",
-    "SitlTimeoutError",
-    "StatusText",
-    "find_sitl",
-    "free_instance",
-    "manual_control_pwm",
-    "sitl_ports",
-    "sitl_skip_reason",
-]
+from rovapp.testing_sitl.firmware import (
+    NEUTRAL_PWM,
+    RC_IGNORE,
+    RC_RELEASE,
+    ROVAPP_CHANNELS,
+    VEHICLE_IDS,
+    SitlError,
+    SitlTimeoutError,
+    accepts,
+)
+from rovapp.vehicle.session import ARDUSUB_MODES
 
-#: Environment variable naming the SITL launcher (a ``run-sitl`` script).
-SITL_ENV = "ROVAPP_SITL"
-
-#: RC input and output neutral (µs).
-NEUTRAL_PWM = 1500
-#: RC_CHANNELS_OVERRIDE value that hands a channel back to the RC receiver (channels 1-8).
-#: ArduSub (measured): with a receiver the channel shows the receiver's value at once; with none
-#: since boot (SIM_RC_FAIL=1, a BlueROV2 driven from the surface) it keeps the last override
-#: until RC_OVERRIDE_TIME, as if nothing had been sent.
-RC_RELEASE = 0
-#: RC_CHANNELS_OVERRIDE value that leaves a channel as it is (any channel).
-RC_IGNORE = 65535
-
-#: ArduSub's channel map (1-based): the channels rovapp drives.
-CHANNEL_THROTTLE = 3
-CHANNEL_YAW = 4
-CHANNEL_FORWARD = 5
-CHANNEL_LATERAL = 6
-ROVAPP_CHANNELS: tuple[int, ...] = (CHANNEL_THROTTLE, CHANNEL_YAW, CHANNEL_FORWARD, CHANNEL_LATERAL)
-
-#: ArduSub's custom modes (HEARTBEAT.custom_mode, DO_SET_MODE param2).
-ARDUSUB_MODES: Mapping[str, int] = {
-    "STABILIZE": 0,
-    "ACRO": 1,
-    "ALT_HOLD": 2,
-    "AUTO": 3,
-    "GUIDED": 4,
-    "CIRCLE": 7,
-    "SURFACE": 9,
-    "POSHOLD": 16,
-    "MANUAL": 19,
-    "MOTOR_DETECT": 20,
-    "SURFTRAK": 21,
-}
-
-_BASE_PORTS = (5760, 5762, 5763)  # SERIAL0-2 of instance 0
-_RC_INPUT_UDP = 5501  # the firmware's simulated RC receiver (UDP), + 10·N as well
-_VEHICLE = (1, 1)  # the firmware's sysid / compid
 _MAV_RESULT_ACCEPTED = 0
 _MAV_RESULT_TEMPORARILY_REJECTED = 1
 _MAV_RESULT_FAILED = 4
 _JOYSTICK_GAIN = 0.5  # ArduSub's JS_GAIN_DEFAULT
-
 _T = TypeVar("_T")
 
 
@@ -133,414 +45,6 @@ class _Stamped(Protocol):
 
 
 _S = TypeVar("_S", bound=_Stamped)
-
-
-class SitlError(Exception):
-    """The firmware or a client did not behave (did not start, refused a command, closed)."""
-
-
-class SitlTimeoutError(SitlError, TimeoutError):
-    """A bounded wait ran out."""
-
-
-class _BootExitError(SitlError):
-    """The launcher exited before the firmware was ready."""
-
-
-# --------------------------------------------------------------------------------------------
-# Finding the launcher
-
-
-def find_sitl() -> Path | None:
-    """The SITL launcher named by ``$ROVAPP_SITL``, or None when unset or not a file.
-
-    A relative path is taken relative to the current directory.
-    """
-    value = os.environ.get(SITL_ENV, "").strip()
-    if not value:
-        return None
-    path = Path(value).expanduser()
-    return path.resolve() if path.is_file() else None
-
-
-def sitl_skip_reason() -> str:
-    """Why SITL tests cannot run here, and how to enable them (for ``pytest.skip``)."""
-    value = os.environ.get(SITL_ENV, "").strip()
-    how = (
-        f"set {SITL_ENV} to the path of a run-sitl launcher for an ArduSub SITL build "
-        "(in ArduPilot's sources: ./waf configure --board sitl && ./waf sub; the launcher "
-        "starts build/sitl/bin/ardusub with --serial0 tcp:0 --serial1 tcp:2 --serial2 tcp:3)"
-    )
-    if not value:
-        return f"ArduSub SITL not configured: {how}"
-    return f"ArduSub SITL launcher {SITL_ENV}={value!r} is not a file: {how}"
-
-
-# --------------------------------------------------------------------------------------------
-# Ports and instances
-
-
-@dataclass(frozen=True)
-class SitlPorts:
-    """The MAVLink TCP ports of one SITL instance (all on 127.0.0.1)."""
-
-    serial0: int
-    serial1: int
-    serial2: int
-
-    def __iter__(self) -> Iterator[int]:
-        return iter((self.serial0, self.serial1, self.serial2))
-
-
-def sitl_ports(instance: int) -> SitlPorts:
-    """The TCP ports of ``SITL_INSTANCE=instance`` (every port + 10·instance)."""
-    if instance < 0:
-        raise ValueError(f"instance must be >= 0, got {instance}")
-    a, b, c = (port + 10 * instance for port in _BASE_PORTS)
-    return SitlPorts(a, b, c)
-
-
-def _port_free(port: int, kind: socket.SocketKind) -> bool:
-    with socket.socket(socket.AF_INET, kind) as s:
-        s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)  # as the firmware binds
-        try:
-            s.bind(("127.0.0.1", port))
-        except OSError:
-            return False
-    return True
-
-
-def _instance_free(instance: int) -> bool:
-    tcp = all(_port_free(port, socket.SOCK_STREAM) for port in sitl_ports(instance))
-    return tcp and _port_free(_RC_INPUT_UDP + 10 * instance, socket.SOCK_DGRAM)
-
-
-def _lock_instance(instance: int) -> IO[bytes] | None:
-    """An exclusive lock on ``instance`` among rovapp processes on this machine, or None."""
-    path = Path(tempfile.gettempdir()) / f"rovapp-sitl-instance-{instance}.lock"
-    handle = path.open("ab")
-    try:
-        fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
-    except OSError:
-        handle.close()
-        return None
-    return handle
-
-
-def free_instance(first: int = 0, count: int = 40) -> int:
-    """The first SITL instance number from ``first`` whose TCP ports are all free.
-
-    Raises:
-        SitlError: none of ``count`` instances is free.
-    """
-    for instance in range(first, first + count):
-        if _instance_free(instance):
-            return instance
-    raise SitlError(f"no free SITL instance in {first}..{first + count - 1}")
-
-
-# --------------------------------------------------------------------------------------------
-# The firmware process
-
-
-def _end_group(pgid: int, proc: subprocess.Popen[bytes] | None, grace: float) -> None:
-    """SIGTERM the process group, wait up to ``grace`` s, then SIGKILL what is left."""
-    with contextlib.suppress(ProcessLookupError, PermissionError):
-        os.killpg(pgid, signal.SIGTERM)
-    deadline = time.monotonic() + grace
-    if proc is not None:
-        with contextlib.suppress(subprocess.TimeoutExpired):
-            proc.wait(timeout=grace)
-    while time.monotonic() < deadline:  # the firmware itself, if the launcher went first
-        try:
-            os.killpg(pgid, 0)
-        except (ProcessLookupError, PermissionError):
-            break
-        time.sleep(0.05)
-    with contextlib.suppress(ProcessLookupError, PermissionError):
-        os.killpg(pgid, signal.SIGKILL)
-    if proc is not None and proc.poll() is None:
-        with contextlib.suppress(subprocess.TimeoutExpired):
-            proc.wait(timeout=5.0)
-
-
-@functools.cache
-def _pdeathsig_prefix() -> tuple[str, ...]:
-    """A command prefix that has the kernel SIGTERM the launcher if this process dies.
-
-    This covers the one case :meth:`SitlProcess.stop` cannot: the test process killed outright
-    (SIGKILL, or SIGTERM from a CI runner); the launcher's own trap then ends the firmware. It
-    uses util-linux ``setpriv --pdeathsig`` (Linux) and is empty where that is missing. The
-    signal follows the death of the *thread* that started the process, so start SITL from a
-    thread that outlives it (pytest fixtures run in the main thread).
-    """
-    setpriv = shutil.which("setpriv")
-    if sys.platform != "linux" or setpriv is None:
-        return ()
-    try:
-        usage = subprocess.run(
-            [setpriv, "--help"], capture_output=True, text=True, timeout=5, check=False
-        ).stdout
-    except (OSError, subprocess.SubprocessError):
-        return ()
-    return (setpriv, "--pdeathsig", "TERM") if "--pdeathsig" in usage else ()
-
-
-def _read_heartbeat(port: int, timeout: float) -> bool:
-    """Whether a HEARTBEAT from the vehicle arrives on ``port`` within ``timeout`` s."""
-    deadline = time.monotonic() + timeout
-    try:
-        sock = socket.create_connection(("127.0.0.1", port), timeout=min(timeout, 1.0))
-    except OSError:
-        return False
-    parser = mavlink2.MAVLink(None)
-    parser.robust_parsing = True
-    with sock:
-        while (left := deadline - time.monotonic()) > 0:
-            sock.settimeout(left)
-            try:
-                data = sock.recv(4096)
-            except OSError:
-                return False
-            if not data:
-                return False
-            for msg in parser.parse_buffer(data) or ():
-                src = (msg.get_srcSystem(), msg.get_srcComponent())
-                if msg.get_type() == "HEARTBEAT" and src == _VEHICLE:
-                    return True
-    return False
-
-
-def _accepts(port: int) -> bool:
-    try:
-        with socket.create_connection(("127.0.0.1", port), timeout=1.0):
-            return True
-    except OSError:
-        return False
-
-
-class SitlProcess:
-    """The ArduSub SITL firmware, started by its launcher, as a context manager.
-
-    ``with SitlProcess(find_sitl()) as sitl:`` picks a free instance (see :func:`free_instance`),
-    starts the launcher in its own process group with ``SITL_INSTANCE``, ``SITL_SPEEDUP`` and a
-    private ``SITL_WORKDIR``, and returns once all three TCP servers accept and SERIAL0 has sent a
-    HEARTBEAT. Leaving the block (normally or by an exception) sends SIGTERM to the process group,
-    waits up to ``stop_grace`` s and then SIGKILLs it, so nothing is left running; the work
-    directory (eeprom, logs, the launcher's output) is removed.
-
-    Args:
-        launcher: the ``run-sitl`` script.
-        instance: the SITL instance; None picks the first free one (retrying the next free one
-            if the firmware exits during boot, e.g. because another process took the ports).
-        speedup: ``SITL_SPEEDUP`` (1 = real time; the timing tests need 1).
-        args: extra launcher arguments (e.g. ``["--model", "JSON:127.0.0.1"]``).
-        boot_timeout: bound on the wait for the ports and the first HEARTBEAT (s).
-        stop_grace: bound on the wait after SIGTERM before SIGKILL (s).
-        env: extra environment for the launcher.
-        params: parameters in effect from boot (e.g. ``{"SIM_RC_FAIL": 1}``: no RC receiver, as on
-            a BlueROV2 driven from the surface). They are written to a defaults file layered over
-            ``defaults`` with ``--defaults base,extra``; some (SIM_RC_FAIL) only act from boot.
-        defaults: the launcher's own defaults file, needed with ``params``; default ``sub.parm``
-            beside the launcher (as ``run-sitl`` uses).
-    """
-
-    def __init__(
-        self,
-        launcher: Path,
-        *,
-        instance: int | None = None,
-        speedup: float = 1.0,
-        args: Sequence[str] = (),
-        boot_timeout: float = 30.0,
-        stop_grace: float = 8.0,
-        env: Mapping[str, str] | None = None,
-        params: Mapping[str, float] | None = None,
-        defaults: Path | None = None,
-    ) -> None:
-        self.launcher = Path(launcher)
-        self.speedup = speedup
-        self.args = tuple(args)
-        self.boot_timeout = boot_timeout
-        self.stop_grace = stop_grace
-        self.env = dict(env or {})
-        self.params = dict(params or {})
-        self.defaults = defaults if defaults is not None else self.launcher.parent / "sub.parm"
-        self._wanted_instance = instance
-        self._instance: int | None = None
-        self._proc: subprocess.Popen[bytes] | None = None
-        self._lock: IO[bytes] | None = None
-        self._workdir: Path | None = None
-        self._finalizer: weakref.finalize[Any, Any] | None = None
-        #: Wall-clock time (time.time()) of the launch and of the first HEARTBEAT.
-        self.started_at: float | None = None
-        self.ready_at: float | None = None
-
-    # -- properties
-
-    @property
-    def instance(self) -> int:
-        """The SITL instance in use."""
-        if self._instance is None:
-            raise SitlError("SITL is not running")
-        return self._instance
-
-    @property
-    def ports(self) -> SitlPorts:
-        """The three MAVLink TCP ports (SERIAL0, SERIAL1, SERIAL2)."""
-        return sitl_ports(self.instance)
-
-    @property
-    def pid(self) -> int:
-        """The launcher's pid (also its process group id)."""
-        if self._proc is None:
-            raise SitlError("SITL is not running")
-        return self._proc.pid
-
-    @property
-    def running(self) -> bool:
-        """Whether the launcher is still running."""
-        return self._proc is not None and self._proc.poll() is None
-
-    def log_tail(self, lines: int = 40) -> str:
-        """The last ``lines`` lines of the launcher's and firmware's output."""
-        if self._workdir is None:
-            return ""
-        try:
-            text = (self._workdir / "sitl.log").read_text(errors="replace")
-        except OSError:
-            return ""
-        return "\n".join(text.splitlines()[-lines:])
-
-    # -- lifecycle
-
-    def start(self) -> Self:
-        """Start the firmware and wait until it is ready (see the class docstring).
-
-        Raises:
-            SitlError: the firmware exited or was not ready within ``boot_timeout``.
-        """
-        if self._proc is not None:
-            raise SitlError("SITL already started")
-        attempts = 1 if self._wanted_instance is not None else 3
-        first = 0
-        for attempt in range(attempts):
-            instance = self._claim(first)
-            try:
-                self._launch(instance)
-                self._wait_ready()
-            except _BootExitError:
-                self.stop()
-                if attempt == attempts - 1:
-                    raise
-                first = instance + 1  # perhaps lost a race for the ports: try the next one
-                continue
-            except BaseException:
-                self.stop()
-                raise
-            return self
-        raise SitlError("unreachable")  # pragma: no cover
-
-    def _claim(self, first: int) -> int:
-        if self._wanted_instance is not None:
-            self._lock = _lock_instance(self._wanted_instance)
-            return self._wanted_instance
-        for _ in range(40):
-            instance = free_instance(first)
-            lock = _lock_instance(instance)
-            if lock is not None:
-                if _instance_free(instance):
-                    self._lock = lock
-                    return instance
-                lock.close()
-            first = instance + 1
-        raise SitlError("no free SITL instance")
-
-    def _launch(self, instance: int) -> None:
-        self._instance = instance
-        self._workdir = Path(tempfile.mkdtemp(prefix=f"rovapp-sitl{instance}-"))
-        env = dict(os.environ)
-        env.update(self.env)
-        env.update(
-            SITL_INSTANCE=str(instance),
-            SITL_SPEEDUP=f"{self.speedup:g}",
-            SITL_WORKDIR=str(self._workdir),
-        )
-        cmd = [str(self.launcher), *self.args]
-        if not os.access(self.launcher, os.X_OK):
-            cmd = ["bash", *cmd]
-        if self.params:
-            if not self.defaults.is_file():
-                raise SitlError(f"params need a defaults file to layer over: no {self.defaults}")
-            extra = self._workdir / "boot.parm"
-            extra.write_text("".join(f"{k} {v:g}\n" for k, v in self.params.items()))
-            cmd += ["--defaults", f"{self.defaults.resolve()},{extra}"]
-        cmd = [*_pdeathsig_prefix(), *cmd]
-        with (self._workdir / "sitl.log").open("wb") as log:
-            self.started_at = time.time()
-            self._proc = subprocess.Popen(
-                cmd,
-                stdin=subprocess.DEVNULL,
-                stdout=log,
-                stderr=subprocess.STDOUT,
-                env=env,
-                start_new_session=True,  # its own process group, ended as a whole
-            )
-        self._finalizer = weakref.finalize(self, _end_group, self._proc.pid, None, 2.0)
-
-    def _wait_ready(self) -> None:
-        deadline = time.monotonic() + self.boot_timeout
-        ports = self.ports
-        heartbeat = False
-        while time.monotonic() < deadline:
-            if not self.running:
-                raise _BootExitError(
-                    f"SITL exited during boot (code {self._proc and self._proc.returncode}):\n"
-                    + self.log_tail()
-                )
-            if not heartbeat:
-                heartbeat = _read_heartbeat(ports.serial0, min(2.0, deadline - time.monotonic()))
-                if not heartbeat:
-                    time.sleep(0.05)  # not accepting yet: poll again shortly
-                    continue
-            if _accepts(ports.serial1) and _accepts(ports.serial2):
-                self.ready_at = time.time()
-                return
-            time.sleep(0.05)
-        raise SitlTimeoutError(
-            f"SITL instance {self._instance} not ready within {self.boot_timeout} s "
-            f"(heartbeat seen: {heartbeat}):\n" + self.log_tail()
-        )
-
-    def stop(self) -> None:
-        """End the launcher's process group (SIGTERM, then SIGKILL) and clean up; idempotent."""
-        proc, self._proc = self._proc, None
-        if proc is not None:
-            _end_group(proc.pid, proc, self.stop_grace)
-        if self._finalizer is not None:
-            self._finalizer.detach()
-            self._finalizer = None
-        if self._workdir is not None:
-            shutil.rmtree(self._workdir, ignore_errors=True)
-            self._workdir = None
-        if self._lock is not None:
-            self._lock.close()
-            self._lock = None
-
-    def __enter__(self) -> Self:
-        return self.start()
-
-    def __exit__(
-        self,
-        exc_type: type[BaseException] | None,
-        exc: BaseException | None,
-        tb: TracebackType | None,
-    ) -> None:
-        self.stop()
-
-
-# --------------------------------------------------------------------------------------------
-# Records
 
 
 @dataclass(frozen=True)
@@ -691,7 +195,7 @@ class MavClient:
         if self._thread is not None:
             raise SitlError(f"{self._name} already started")
         deadline = time.monotonic() + self.connect_timeout
-        while not _accepts(self.port):
+        while not accepts(self.port):
             if time.monotonic() > deadline:
                 raise SitlTimeoutError(f"127.0.0.1:{self.port} not accepting")
             time.sleep(0.05)
@@ -774,7 +278,7 @@ class MavClient:
         self,
         command: int,
         *params: float,
-        target: tuple[int, int] = _VEHICLE,
+        target: tuple[int, int] = VEHICLE_IDS,
         timeout: float = 3.0,
     ) -> CommandAck:
         """Send COMMAND_LONG and wait (bounded) for its COMMAND_ACK.
@@ -838,7 +342,7 @@ class MavClient:
         Raises:
             SitlTimeoutError: no PARAM_VALUE within ``timeout``.
         """
-        msg = self.mav.param_request_read_encode(*_VEHICLE, name.encode(), -1)
+        msg = self.mav.param_request_read_encode(*VEHICLE_IDS, name.encode(), -1)
         return self._param_exchange(name, lambda: self.send(msg), timeout)
 
     def set_param(
@@ -854,7 +358,7 @@ class MavClient:
         Raises:
             SitlTimeoutError: no PARAM_VALUE within ``timeout``.
         """
-        msg = self.mav.param_set_encode(*_VEHICLE, name.encode(), float(value), param_type)
+        msg = self.mav.param_set_encode(*VEHICLE_IDS, name.encode(), float(value), param_type)
         return self._param_exchange(name, lambda: self.send(msg), timeout)
 
     # -- the thread
@@ -931,7 +435,7 @@ class MavClient:
                     and msg.target_component in (0, self.source_component)
                 ):
                     self._acks.put((t, msg))
-                elif msg.get_type() == "PARAM_VALUE" and msg.get_srcSystem() == _VEHICLE[0]:
+                elif msg.get_type() == "PARAM_VALUE" and msg.get_srcSystem() == VEHICLE_IDS[0]:
                     self._param_values.put(msg)
                 self._on_message(t, msg)
 
@@ -995,7 +499,7 @@ class GcsPilot(MavClient):
             if self._stick is None:
                 return
             x, y, z, r = self._stick
-            sent = self.send(self.mav.manual_control_encode(_VEHICLE[0], x, y, z, r, 0))
+            sent = self.send(self.mav.manual_control_encode(VEHICLE_IDS[0], x, y, z, r, 0))
             self.manual_control_sent += 1
             self.last_input_at = sent
             if self.first_input_at is None and (x, y, z, r) != (0, 0, 500, 0):
@@ -1131,11 +635,11 @@ class Observer(MavClient):
     def _on_message(self, t: float, msg: Any) -> None:
         kind = msg.get_type()
         src = (msg.get_srcSystem(), msg.get_srcComponent())
-        if kind == "HEARTBEAT" and src != _VEHICLE:
+        if kind == "HEARTBEAT" and src != VEHICLE_IDS:
             with self._lock:
                 self._foreign.append((t, src[0], src[1], int(msg.type)))
             return
-        if src != _VEHICLE:
+        if src != VEHICLE_IDS:
             return
         if kind == "RC_CHANNELS":
             values = tuple(int(getattr(msg, f"chan{i}_raw")) for i in range(1, 9))
@@ -1331,7 +835,7 @@ class OverrideClient(Observer):
         v = [int(x) for x in values] + [RC_IGNORE] * (18 - len(values))
         if len(v) != 18 or any(not 0 <= x <= RC_IGNORE for x in v):
             raise ValueError(f"need up to 18 values in 0..65535, got {values}")
-        sent = self.send(self.mav.rc_channels_override_encode(_VEHICLE[0], _VEHICLE[1], *v))
+        sent = self.send(self.mav.rc_channels_override_encode(VEHICLE_IDS[0], VEHICLE_IDS[1], *v))
         self.last_sent_at = sent
         self.sent += 1
         return sent
