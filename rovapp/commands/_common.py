@@ -6,7 +6,7 @@ import argparse
 import os
 from pathlib import Path
 
-__all__ = ["DEFAULT_CONFIG", "add_config_argument", "config_path"]
+__all__ = ["DEFAULT_CONFIG", "add_config_argument", "add_socket_arguments", "config_path"]
 
 #: Looked up when ``--config`` is not given: ``$ROVAPP_CONFIG``, then ``./config.toml``.
 DEFAULT_CONFIG = "config.toml"
@@ -27,3 +27,22 @@ def config_path(args: argparse.Namespace) -> Path:
     """The config file the user asked for, resolved against the defaults."""
     given = getattr(args, "file", None)
     return Path(given or os.environ.get("ROVAPP_CONFIG") or DEFAULT_CONFIG)
+
+
+def add_socket_arguments(parser: argparse.ArgumentParser, *, timeout_s: float, why: str) -> None:
+    """``--socket``, ``--json`` and ``--timeout`` of the commands that ask the running service."""
+    parser.add_argument(
+        "--socket",
+        type=Path,
+        default=None,
+        metavar="PATH",
+        help="status socket (default: /run/rovapp/status.sock, then the per-user fallbacks)",
+    )
+    parser.add_argument("--json", action="store_true", help="print the raw JSON answer")
+    parser.add_argument(
+        "--timeout",
+        type=float,
+        default=timeout_s,
+        metavar="S",
+        help=f"give up after S seconds{why} (default {timeout_s:g})",
+    )

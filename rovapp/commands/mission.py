@@ -5,7 +5,8 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from pathlib import Path
+
+from rovapp.commands._common import add_socket_arguments
 
 __all__ = ["register", "run"]
 
@@ -27,21 +28,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         "Exit 0 accepted, 1 refused (the reasons are printed) or no service, 2 usage.",
     )
     parser.add_argument("action", choices=_COMMANDS, metavar="COMMAND", help=", ".join(_COMMANDS))
-    parser.add_argument(
-        "--socket",
-        type=Path,
-        default=None,
-        metavar="PATH",
-        help="status socket (default: /run/rovapp/status.sock, then the per-user fallbacks)",
-    )
-    parser.add_argument("--json", action="store_true", help="print the raw JSON answer")
-    parser.add_argument(
-        "--timeout",
-        type=float,
-        default=15.0,
-        metavar="S",
-        help="give up after S seconds (a START waits for the mode and arm ACKs; default 15)",
-    )
+    add_socket_arguments(parser, timeout_s=15.0, why=" (a START waits for the mode and arm ACKs)")
     parser.set_defaults(handler=run)
 
 

@@ -9,6 +9,8 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from rovapp.commands._common import add_socket_arguments
+
 __all__ = ["ask_service", "query_status", "register", "run"]
 
 
@@ -22,17 +24,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         "active behaviours and activations, mission progress and each sensor's health. "
         "Exit 1 if no service answers.",
     )
-    parser.add_argument(
-        "--socket",
-        type=Path,
-        default=None,
-        metavar="PATH",
-        help="status socket (default: /run/rovapp/status.sock, then the per-user fallbacks)",
-    )
-    parser.add_argument("--json", action="store_true", help="print the raw JSON answer")
-    parser.add_argument(
-        "--timeout", type=float, default=3.0, metavar="S", help="give up after S seconds"
-    )
+    add_socket_arguments(parser, timeout_s=3.0, why="")
     parser.set_defaults(handler=run)
 
 
