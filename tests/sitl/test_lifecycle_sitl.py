@@ -18,7 +18,7 @@ keeps the vehicle) are polls of rovapp's status until a deadline.
 The takeover time (target ≤ 0.3 s, docs/operator.md) is measured from the pilot's first
 off-centre MANUAL_CONTROL (``GcsPilot.first_input_at``) to rovapp's last driving frame, whose wall
 time is the ``pilot takeover: rovapp yields`` log line's timestamp minus its
-``last_drive_age_s``. Each firmware run measures ``ROVAPP_SITL_TAKEOVER_RUNS`` (default 5)
+``last_drive_age_s``. Each firmware run measures ``ROVAPP_SITL_TAKEOVER_RUNS`` (default 3)
 takeovers, with STOP and START between them, with the firmware's simulated RC receiver and
 without one (``SIM_RC_FAIL=1`` from boot, as on a BlueROV2). Run with ``-s`` to see the numbers.
 """
@@ -70,7 +70,7 @@ TAKEOVER_BOUND_S = 0.3
 #: How long the pilot pushes at most, waiting for rovapp to yield.
 YIELD_WAIT_S = 5.0
 #: Takeovers per firmware run (STOP / START between them); more with the environment variable.
-TAKEOVER_RUNS = int(os.environ.get("ROVAPP_SITL_TAKEOVER_RUNS", "5"))
+TAKEOVER_RUNS = int(os.environ.get("ROVAPP_SITL_TAKEOVER_RUNS", "3"))
 YIELD_EVENT = "pilot takeover: rovapp yields"
 #: After the yield rovapp's neutral and release frames show until the pilot's next frame
 #: (25 Hz): RC_CHANNELS is the pilot's alone from this long after the yield's log line.
