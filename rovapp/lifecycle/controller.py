@@ -140,6 +140,7 @@ class LifecycleController:
         self._last_status = -math.inf
         self._disarm_seen: float | None = None
         self._takeover: str | None = None  # a confirmed takeover's detail, for the loop
+        self.judge_errors = 0
         if supervisor is not None:
             supervisor.engaged = self._engaged
         if start == "operator":
@@ -377,6 +378,13 @@ class LifecycleController:
 
     def _judge(self, rc: BoundedQueue[MavlinkTelemetry], wake: Wakeup) -> None:
         """Every RC_CHANNELS sample at once (runs inside ``Bus.publish``: quick, no raise)."""
+        try:
+            self._judge_pending(rc, wake)
+        except Exception:  # a bug here must not break the link's reader that published
+            self.judge_errors += 1
+            self.log.exception("takeover watch failed on a sample")
+
+    def _judge_pending(self, rc: BoundedQueue[MavlinkTelemetry], wake: Wakeup) -> None:
         while (msg := rc.poll()) is not None:
             if msg.name == "ATTITUDE":
                 boot_ms = msg.fields.get("time_boot_ms")

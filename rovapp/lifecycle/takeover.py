@@ -23,6 +23,7 @@ Pure and synchronous: the lifecycle controller feeds it.
 
 from __future__ import annotations
 
+import math
 from collections import deque
 from collections.abc import Mapping, Sequence
 
@@ -101,7 +102,7 @@ class PilotWatch:
         foreign: list[tuple[int, int]] = []  # (channel, value) rovapp did not send
         for index, (channel, name) in enumerate(zip(self.channels, self._fields, strict=True)):
             raw = fields.get(name)
-            if raw is None or int(raw) in _NO_VALUE:
+            if raw is None or not math.isfinite(raw) or int(raw) in _NO_VALUE:
                 continue
             value = int(raw)
             # newest first: the autopilot reports what it got a few frames ago

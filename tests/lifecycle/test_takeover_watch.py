@@ -204,3 +204,10 @@ def test_reboot_watch_heartbeat_gap_and_boot_clock() -> None:
     assert r.rebooted
     r.clear()
     assert not r.rebooted
+
+
+def test_a_nan_or_missing_channel_is_no_reading() -> None:
+    w = watch(confirm_samples=1)
+    w.sent(frame(ch5=1600), 0.0)
+    assert w.offer(sample(ch5=1600) | {"chan4_raw": float("nan")}, 0.01) is None
+    assert w.offer({"chan5_raw": 1600}, 0.02) is None
