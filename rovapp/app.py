@@ -25,7 +25,9 @@ from typing import Any, Protocol, runtime_checkable
 from rovapp.bus import Bus
 from rovapp.clock import Clock, WallClock
 from rovapp.config import LoadedConfig, PluginInstance
+from rovapp.errors import RovappError
 from rovapp.logs import get_logger
+from rovapp.messages import SensorHealth, Topics
 from rovapp.plugins import Behaviour, PluginContext, SensorDriver
 
 __all__ = ["App", "AppParts", "OutputStage", "Service", "build_plugins", "install_signal_handlers"]
@@ -120,6 +122,10 @@ class App:
         self.ready = asyncio.Event()
         self.log = get_logger("app")
         self.exit_reason = ""
+        self._readiness: dict[str, asyncio.Event] = {}
+        self._health: dict[str, SensorHealth] = {}
+        # Subscribed here so the drivers' first records (published as they start) are kept.
+        self._health_sub = bus.queue(Topics.HEALTH, "app.readiness", maxsize=256)
 
     async def _start(
         self,
@@ -133,6 +139,7 @@ class App:
             ready = asyncio.Event()
             tasks.append(tg.create_task(svc.run(ready), name=f"{stage}.{svc.name}"))
             events.append(ready)
+            self._readiness[str(svc.name)] = ready
         return events
 
     async def _wait_ready(self, events: Sequence[asyncio.Event], what: str) -> None:
@@ -142,6 +149,38 @@ class App:
         async with asyncio.timeout(timeout):
             await asyncio.gather(*(e.wait() for e in events))
         self.log.info("ready", stage=what, count=len(events))
+
+    def not_ready(self) -> list[str]:
+        """Each started component not ready yet, with what its driver last said of itself.
+
+        ``"ping1d: degraded, 0.0 Hz, 20 timeouts, 40 bad checksums, 3 rejected (...)"``, or
+        ``"setup: not ready"`` for a component that publishes no health record.
+        """
+        while (record := self._health_sub.poll()) is not None:
+            self._health[record.sensor] = record
+        out = []
+        for name, ready in self._readiness.items():
+            if ready.is_set():
+                continue
+            h = self._health.get(name)
+            if h is None:
+                out.append(f"{name}: not ready, no health report")
+                continue
+            counts = [
+                f"{n} {label}"
+                for n, label in (
+                    (h.timeouts, "timeouts"),
+                    (h.bad_checksums, "bad checksums"),
+                    (h.rejected, "rejected"),
+                    (h.reconnects, "reconnects"),
+                )
+                if n
+            ]
+            text = f"{name}: {h.state.value}, {h.rate_hz:.1f} Hz" + "".join(
+                f", {c}" for c in counts
+            )
+            out.append(text + (f" ({h.detail})" if h.detail else ""))
+        return out
 
     async def run(self, stop: asyncio.Event) -> int:
         """Run until ``stop`` is set or a component fails; return the exit status (0 or 1)."""
@@ -178,9 +217,13 @@ class App:
                             watcher,
                         )
                 except TimeoutError:
-                    self.exit_reason = "start-up timed out waiting for readiness"
+                    waiting = self.not_ready()
+                    timeout_s = self.config.root.app.ready_timeout_s
+                    self.exit_reason = f"start-up timed out after {timeout_s:g} s; not ready: " + (
+                        "; ".join(waiting) or "-"
+                    )
                     self.log.error(
-                        "startup_timeout", timeout_s=self.config.root.app.ready_timeout_s
+                        "startup_timeout", timeout_s=timeout_s, not_ready=waiting, exit_code=1
                     )
                     failed = TimeoutError(self.exit_reason)
                 if stop.is_set() and not self.exit_reason:
@@ -189,7 +232,13 @@ class App:
                 watcher.cancel()
         except* Exception as group:
             failed = group.exceptions[0]
-            self.log.error("crashed", error=repr(failed), exc_info=failed)
+            if isinstance(failed, RovappError):
+                # an expected failure (link lost, signing mismatch, ...): one line with its
+                # cause and the exit status; tracebacks are for bugs
+                self.exit_reason = str(failed)
+                self.log.error("failed", error=str(failed), kind=type(failed).__name__, exit_code=1)
+            else:
+                self.log.error("crashed", error=repr(failed), exc_info=failed)
             # The TaskGroup has cancelled everything; make sure the thrusters end neutral anyway.
             await self._safe_output(shutdown.output_s)
         self.log.info("stopped", reason=self.exit_reason or repr(failed))

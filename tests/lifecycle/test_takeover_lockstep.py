@@ -160,6 +160,8 @@ async def test_a_restart_after_a_link_loss_comes_back_idle_never_armed() -> None
 
     sc, result = await run_operator(script, run_s=45.0, on_step=injector.step, restart_s=2.0)
     assert result.exits and result.exits[0][1] == 1  # the link loss ended the first run
+    # an expected failure: its cause as the exit reason (one log line, no traceback)
+    assert result.exits[0][2] == "autopilot HEARTBEAT lost; sent neutral and disarm"
     restarted = result.exits[0][0]
     after = [s for s in sc.samples if s.t > restarted + 3.0]
     assert after and not any(s.armed for s in after)

@@ -138,3 +138,28 @@ def test_status_command_reports_no_service(
     args = argparse.Namespace(socket=tmp_path / "none.sock", json=False, timeout=0.5)
     assert status_cmd.run(args) == 1
     assert "no running service answered" in capsys.readouterr().err
+
+
+async def test_a_start_up_timeout_names_each_component_not_ready_and_why() -> None:
+    clock = VirtualClock()
+    bus = Bus(clock)
+    config = parse_config({"app": {"ready_timeout_s": 0.2}}, "t.toml", registry=PluginRegistry())
+    hang = asyncio.Event()
+
+    class SilentPing(FakeSensor):
+        async def run(self, ready: asyncio.Event) -> None:
+            # what a Ping1D that gets no valid reply reports about itself, then it waits
+            self._bus.publish(
+                Topics.HEALTH,
+                SensorHealth(0.0, "ping1d", SensorState.LOST, 0.0, None, 40, 20, 0, 0, "no echo"),
+            )
+            await hang.wait()
+
+    ok = FakeSensor("ping", bus, clock, Topics.PING1D, lambda t: RangeReading(t, 1.0, 1.0))
+    ping = SilentPing("ping1d", bus, clock, Topics.PING1D, lambda t: RangeReading(t, 1.0, 1.0))
+    app = App(config, AppParts(sensors=[ok, ping]), bus, clock)
+    assert await app.run(asyncio.Event()) == 1
+    assert app.exit_reason == (
+        "start-up timed out after 0.2 s; not ready: "
+        "ping1d: lost, 0.0 Hz, 20 timeouts, 40 bad checksums (no echo)"
+    )

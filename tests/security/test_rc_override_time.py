@@ -69,8 +69,8 @@ async def test_refuse_does_not_arm_when_the_vehicle_breaks_the_promise(
     (refused,) = _events(logs, "rc_override_time_refused")
     assert refused["value_s"] == param and refused["max_s"] == 0.5
     assert problem in refused["problem"] and "param set RC_OVERRIDE_TIME 0.5" in refused["fix"]
-    crashed = _events(logs, "crashed")
-    assert crashed and "ParamCheckError" in crashed[0]["error"]
+    failed = _events(logs, "failed")  # an expected failure: one line with its cause
+    assert failed and failed[0]["kind"] == "ParamCheckError" and failed[0]["exit_code"] == 1
 
 
 async def test_warn_arms_anyway_and_logs_a_structured_warning(shipped: dict[str, Any]) -> None:

@@ -181,9 +181,10 @@ async def test_wrong_key_nothing_is_accepted_and_the_app_says_why(
     assert not watch.armed and not watch.driven and watch.samples > 50
     ap = result.runner.autopilot
     assert ap.signing.counters.good == 0 and ap.signing.counters.bad_signature > 0
-    crashed = [e for e in logs if e["event"] == "crashed"]
-    assert crashed and "SigningMismatchError" in crashed[0]["error"]
-    assert "signed with another key" in crashed[0]["error"]
+    failed = [e for e in logs if e["event"] == "failed"]  # expected: one line, no traceback
+    assert failed and failed[0]["kind"] == "SigningMismatchError"
+    assert "signed with another key" in failed[0]["error"] and "exc_info" not in failed[0]
+    assert not [e for e in logs if e["event"] == "crashed"]
 
 
 async def test_unsigned_app_gets_no_command_through_and_is_told_to_set_the_key(
@@ -195,8 +196,8 @@ async def test_unsigned_app_gets_no_command_through_and_is_told_to_set_the_key(
     assert not watch.armed and not watch.driven
     counters = result.runner.autopilot.signing.counters
     assert counters.good == 0 and counters.unsigned > 10  # heartbeats, param read, mode command
-    crashed = [e for e in logs if e["event"] == "crashed"]
-    assert crashed and "ignores unsigned commands" in crashed[0]["error"]
+    failed = [e for e in logs if e["event"] == "failed"]
+    assert failed and "ignores unsigned commands" in failed[0]["error"]
 
 
 async def test_signing_app_refuses_an_autopilot_that_does_not_sign(
@@ -205,8 +206,8 @@ async def test_signing_app_refuses_an_autopilot_that_does_not_sign(
     app_key = _write_key(tmp_path, "vehicle.key", KEY)
     result, watch, logs = await _run(shipped, _signing_overrides(app_key, ""), 20.0)
     assert result.exit_status == 1 and not watch.armed
-    crashed = [e for e in logs if e["event"] == "crashed"]
-    assert crashed and "the autopilot does not sign" in crashed[0]["error"]
+    failed = [e for e in logs if e["event"] == "failed"]
+    assert failed and "the autopilot does not sign" in failed[0]["error"]
 
 
 # -- the emulator's signing rules, frame by frame ----------------------------------------------
