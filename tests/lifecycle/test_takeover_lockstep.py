@@ -11,6 +11,7 @@ from __future__ import annotations
 import pytest
 
 from rovapp.sim.faults import Fault, FaultInjector
+from rovapp.sim.pilot import ScriptedPilot
 from tests.lifecycle.harness import Scenario, run_operator
 
 pytestmark = pytest.mark.slow
@@ -23,6 +24,17 @@ async def _start(sc: Scenario, at: float = 3.0) -> None:
     await sc.at(at)
     answer = await sc.command("start")
     assert answer.accepted, answer.reasons
+
+
+async def _pilot_took_over(sc: Scenario) -> ScriptedPilot:
+    """START, then at 15 s the pilot pushes forward; by 17 s rovapp has yielded."""
+    pilot = sc.add_pilot()
+    await _start(sc)
+    await sc.at(15.0)
+    pilot.hold_sticks(x=800)
+    await sc.at(17.0)
+    assert sc.lifecycle.state.value == "pilot"
+    return pilot
 
 
 @pytest.mark.parametrize("seed", [1, 2, 3])
@@ -118,12 +130,7 @@ async def test_a_disarm_by_the_pilot_goes_idle_and_never_rearms() -> None:
 
 async def test_resume_after_the_pilot_takes_the_vehicle_back() -> None:
     async def script(sc: Scenario) -> None:
-        pilot = sc.add_pilot()
-        await _start(sc)
-        await sc.at(15.0)
-        pilot.hold_sticks(x=800)
-        await sc.at(17.0)
-        assert sc.lifecycle.state.value == "pilot"
+        pilot = await _pilot_took_over(sc)
         pilot.release_sticks()
         await sc.at(18.0)
         answer = await sc.command("resume")
@@ -173,12 +180,7 @@ async def test_stop_while_the_pilot_drives_disarms_without_touching_the_channels
     frames: dict[str, int] = {}
 
     async def script(sc: Scenario) -> None:
-        pilot = sc.add_pilot()
-        await _start(sc)
-        await sc.at(15.0)
-        pilot.hold_sticks(x=800)
-        await sc.at(17.0)
-        assert sc.lifecycle.state.value == "pilot"
+        await _pilot_took_over(sc)
         frames["before"] = sc.runner.autopilot.rc_override_frames
         answer = await sc.command("stop")  # the operator's explicit order
         assert answer.accepted and answer.state == "idle"
