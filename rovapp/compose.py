@@ -76,6 +76,10 @@ class AutopilotSetup:
                 self.rc_override_time = await check_rc_override_time(self.link, self.log)
             else:
                 self.log.warning("rc_override_time_unchecked", reason="backend reads no params")
+            wait_booted = getattr(self.link, "wait_booted", None)
+            wanted = self.mode is not None or self.arm
+            if wanted and wait_booted is not None and not await wait_booted(self.timeout_s):
+                self.log.warning("autopilot_not_ready", waited_s=self.timeout_s)
             if self.mode is not None:
                 await self.link.set_mode(self.mode)
             if self.arm:

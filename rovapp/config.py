@@ -29,6 +29,7 @@ from rovapp.plugins import PluginInfo, PluginKind, PluginRegistry
 from rovapp.safety.config import SafetyConfig
 from rovapp.sim.config import SimConfig
 from rovapp.sim.endpoints_config import EndpointsConfig
+from rovapp.sim.sitl.config import SitlConfig
 from rovapp.vehicle.config import VehicleConfig
 
 __all__ = [
@@ -129,9 +130,17 @@ class PluginSection(BaseModel):
 
 
 class SimSection(SimConfig):
-    """``[sim]``: the simulator's physics and sensor models, and ``[sim.endpoints]`` its wire."""
+    """``[sim]``: the simulator's physics and sensor models, and ``[sim.endpoints]`` its wire.
 
+    ``autopilot`` chooses who flies the simulated vehicle: rovapp's ArduSub emulator, or the
+    real ArduSub firmware (SITL, ``[sim.sitl]``) with rovapp's world as its JSON physics.
+    """
+
+    autopilot: Literal["emulator", "sitl"] = Field(
+        "emulator", description="emulator (built in) or sitl (the real ArduSub firmware)"
+    )
     endpoints: EndpointsConfig = Field(default_factory=EndpointsConfig)
+    sitl: SitlConfig = Field(default_factory=SitlConfig)
 
 
 class RovConfig(StrictModel):

@@ -45,6 +45,14 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         "the example obstacle-avoidance plugin (plugins/rovapp-obstacle-avoidance); the tank "
         "is stretched to 5 m so the obstacle can be seen and passed between corners",
     )
+    parser.add_argument(
+        "--autopilot",
+        choices=("emulator", "sitl"),
+        default=None,
+        help="who flies the vehicle (default: the config's [sim] autopilot): rovapp's ArduSub "
+        "emulator, or the real ArduSub firmware (SITL, [sim.sitl] launcher or $ROVAPP_SITL) "
+        "with the simulator as its JSON physics",
+    )
     parser.add_argument("--json", action="store_true", help="print the summary as JSON")
     parser.add_argument(
         "--out", type=Path, metavar="DIR", help="write figures like the paper's Figs. 5-7"
@@ -111,6 +119,8 @@ def _run(args: argparse.Namespace) -> int:
         raise UsageError(f"--seed must be >= 0, got {args.seed}")
     path = config_path(args)
     data = _raw(path)
+    if args.autopilot is not None:
+        data.setdefault("sim", {})["autopilot"] = args.autopilot
     from rovapp.config import parse_config
 
     parse_config(data, str(path))  # the file as written must be valid before any variant of it

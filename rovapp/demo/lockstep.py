@@ -15,7 +15,7 @@ import random
 import selectors
 import time
 import weakref
-from collections.abc import Callable, Coroutine, Mapping
+from collections.abc import Awaitable, Callable, Coroutine, Mapping
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, Literal, TypeVar
 
@@ -27,13 +27,15 @@ from rovapp.config import LoadedConfig
 from rovapp.demo.metrics import summarise
 from rovapp.demo.trace import Trace, TraceSampler
 from rovapp.sensors.links import LINK_OPENER_SERVICE, datagram_opener
-from rovapp.sim.config import StartPose
+from rovapp.sim.config import SimConfig, StartPose
 from rovapp.sim.runner import SimRunner
+from rovapp.sim.sitl.instances import SitlError
 
 if TYPE_CHECKING:
     from _typeshed import FileDescriptorLike
 
     from rovapp.ops.recorder import Recorder
+    from rovapp.sim.sitl.session import SitlSession
 
 __all__ = [
     "DemoResult",
@@ -47,6 +49,8 @@ __all__ = [
 _T = TypeVar("_T")
 #: Event-loop passes between two real polls of the file descriptors while the loop is busy.
 _POLL_EVERY = 64
+#: Simulated time the firmware runs before the app starts (it boots and opens its ports).
+_SITL_BOOT_S = 1.0
 
 
 class LockstepSelector(selectors.BaseSelector):
@@ -194,6 +198,16 @@ def random_start(seed: int, length_x: float, width_y: float, margin_m: float = 0
     )
 
 
+async def _run_sitl(loaded: LoadedConfig, **kwargs: Any) -> DemoResult:
+    """:func:`_run` with the real firmware: its session, and the app's link pointed at it."""
+    from rovapp.sim.sitl.session import SitlSession  # noqa: PLC0415 - only with [sim] sitl
+
+    async with SitlSession(loaded.root.sim.sitl, file=loaded.path) as sitl:
+        vehicle = loaded.root.vehicle.model_copy(update={"connection": sitl.connection})
+        root = loaded.root.model_copy(update={"vehicle": vehicle})
+        return await _run(dataclasses.replace(loaded, root=root), sitl=sitl, **kwargs)
+
+
 def _uri(kind: str, host: str, port: int | None) -> str:
     return f"{kind}:{host}:{port}"
 
@@ -251,9 +265,59 @@ async def run_lockstep(
     if start is not None and loaded.root.app.start != start:
         app_cfg = loaded.root.app.model_copy(update={"start": start})
         loaded = dataclasses.replace(loaded, root=loaded.root.model_copy(update={"app": app_cfg}))
+    if loaded.root.sim.autopilot == "sitl":
+        try:
+            return await _run_sitl(
+                loaded,
+                max_sim_s=max_sim_s,
+                step_s=step_s,
+                on_step=on_step,
+                stop=stop,
+                keep_trace=keep_trace,
+                services=services,
+                restart_s=restart_s,
+            )
+        except* SitlError as group:  # one clear error, not a group of one
+            raise group.exceptions[0] from None
+    return await _run(
+        loaded,
+        max_sim_s=max_sim_s,
+        step_s=step_s,
+        on_step=on_step,
+        stop=stop,
+        keep_trace=keep_trace,
+        services=services,
+        restart_s=restart_s,
+    )
+
+
+async def _run(
+    loaded: LoadedConfig,
+    *,
+    max_sim_s: float,
+    step_s: float,
+    on_step: Callable[[float, SimRunner, App], None] | None,
+    stop: asyncio.Event | None,
+    keep_trace: bool,
+    services: Mapping[str, object] | None,
+    restart_s: float | None,
+    sitl: SitlSession | None = None,
+) -> DemoResult:
+    """:func:`run_lockstep` with the emulator, or with the firmware of ``sitl``."""
     root = loaded.root
     clock = VirtualClock()
-    runner = SimRunner(root.sim, clock, endpoints=root.sim.endpoints, serve=False)
+    sim_config: SimConfig = root.sim
+    if sitl is not None:  # the physics steps with the firmware's frames
+        sim_config = root.sim.model_copy(
+            update={"physics_rate_hz": float(sitl.config.frame_rate_hz)}
+        )
+    runner = SimRunner(
+        sim_config,
+        clock,
+        endpoints=root.sim.endpoints,
+        serve=False,
+        autopilot="emulator" if sitl is None else "sitl",
+    )
     ep = root.sim.endpoints
     # The drivers keep their configured URIs (the simulator's endpoints); only the opener maps
     # them to in-memory pairs, so the config under test is the one a user runs.
@@ -264,21 +328,39 @@ async def run_lockstep(
     if runner.ping1d_forward is not None and ep.ping1d_forward_port is not None:
         forward = _uri("udp", ep.bind_address, ep.ping1d_forward_port)
         ends[forward] = lambda: runner.memory_link("ping1d_forward")
-    shared: dict[str, object] = {
-        **(services or {}),
-        "vehicle.transport": runner.memory_link("mavlink"),
-        LINK_OPENER_SERVICE: datagram_opener(ends),
-    }
+    shared: dict[str, object] = {**(services or {}), LINK_OPENER_SERVICE: datagram_opener(ends)}
+    if sitl is None:
+        shared["vehicle.transport"] = runner.memory_link("mavlink")
     selector = _SELECTORS.get(asyncio.get_running_loop())
+    advance_to: Callable[[float], Awaitable[None]]
     if selector is not None:
         # the loop itself moves time when idle; the same instants, events and order
         lockstep = selector
 
-        async def advance(delta: float) -> None:
-            await lockstep.advance_to(clock, clock.now() + delta)
+        async def advance_to(target: float) -> None:
+            await lockstep.advance_to(clock, target)
 
     else:
-        advance = clock.advance
+        advance_to = clock.advance_to
+    if sitl is None:
+
+        async def advance(delta: float) -> None:
+            await advance_to(clock.now() + delta)
+
+    else:
+        from rovapp.sim.sitl.backend import LockstepDriver  # noqa: PLC0415
+        from rovapp.sim.sitl.physics import JsonPhysics  # noqa: PLC0415
+
+        driver = LockstepDriver(
+            sitl.link,
+            JsonPhysics(runner.sim),
+            clock,
+            advance_to,
+            boot_timeout_s=sitl.config.boot_timeout_s,
+            stall_timeout_s=sitl.config.stall_timeout_s,
+        )
+        advance = driver.advance
+        await advance(_SITL_BOOT_S)  # the firmware boots on the physics' time before the app
     bus = Bus(clock)
     recorder = _recorder(loaded, bus, clock)  # before the parts: it records from the first message
     parts = build_parts(loaded, bus, clock, shared)
@@ -295,6 +377,11 @@ async def run_lockstep(
     async with asyncio.TaskGroup() as tg:
         sim_ready = asyncio.Event()
         sim_task = tg.create_task(runner.run(sim_ready), name="demo.sim")
+        watcher = None
+        if sitl is not None:
+            from rovapp.sim.sitl.backend import watch_firmware  # noqa: PLC0415
+
+            watcher = tg.create_task(watch_firmware(sitl.firmware, sitl.link), name="demo.sitl")
         recorder_task = None
         if recorder is not None:
             recorder_ready = asyncio.Event()
@@ -324,7 +411,8 @@ async def run_lockstep(
                 if on_step is not None:
                     on_step(clock.now(), runner, app)
             exits.append((clock.now(), status, app.exit_reason))
-            shared["vehicle.transport"] = runner.memory_link("mavlink")
+            if sitl is None:
+                shared["vehicle.transport"] = runner.memory_link("mavlink")
             bus = Bus(clock)
             parts = build_parts(loaded, bus, clock, shared)
             for service in parts.control:
@@ -347,6 +435,8 @@ async def run_lockstep(
         runner.stop()
         await advance(runner.frame_dt)
         await sim_task
+        if watcher is not None:
+            watcher.cancel()  # the firmware is ended on purpose next
     wall_s = time.perf_counter() - wall0
     trace = sampler.trace if sampler is not None else Trace()
     summary = summarise(

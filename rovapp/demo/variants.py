@@ -45,7 +45,12 @@ def apply(data: Mapping[str, Any], overrides: Mapping[str, Any]) -> dict[str, An
 
 
 def _sim(data: Mapping[str, Any]) -> SimConfig:
-    table = {k: v for k, v in dict(data.get("sim", {})).items() if k != "endpoints"}
+    # the [sim] keys that are not the physics' own ([sim.endpoints], who flies it)
+    table = {
+        k: v
+        for k, v in dict(data.get("sim", {})).items()
+        if k not in ("endpoints", "autopilot", "sitl")
+    }
     return SimConfig.model_validate(table)
 
 

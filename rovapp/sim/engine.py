@@ -161,6 +161,11 @@ class Simulation:
         self._state_cache = None
 
     @property
+    def rotation(self) -> tuple[float, ...]:
+        """The body→tank rotation matrix after the last step (row-major, 9 floats)."""
+        return self._body.rot
+
+    @property
     def state(self) -> VehicleState:
         """Snapshot of the vehicle state after the last step."""
         if self._state_cache is None:

@@ -81,6 +81,10 @@ class SimRunner:
         serve: open the UDP/TCP servers in :meth:`run`; False for in-process use with
             :meth:`memory_link` only.
         rc_receiver: simulate an RC receiver feeding neutral sticks (no pilot-input failsafe).
+        autopilot: ``"emulator"`` (rovapp's ArduSub emulator steps the physics and serves
+            MAVLink) or ``"sitl"``: the real firmware is the autopilot, the JSON backend
+            (:mod:`rovapp.sim.sitl`) steps the physics frame by frame and this runner only
+            serves the Ping devices on the same world.
     """
 
     def __init__(
@@ -91,27 +95,30 @@ class SimRunner:
         endpoints: EndpointsConfig | None = None,
         serve: bool = True,
         rc_receiver: bool = False,
+        autopilot: Literal["emulator", "sitl"] = "emulator",
     ) -> None:
         self.config = config
+        self.autopilot_kind = autopilot
         self.endpoints_config = ep = endpoints or EndpointsConfig()
         self._clock = clock
         self._serve = serve
         self.sim = Simulation(config)
-        self.autopilot = ArduSubEmulator(
-            self.sim,
-            ep.autopilot,
-            ground_pressure_pa=config.tank.atmospheric_pressure_pa,
-            boot_time=clock.now(),
-            rc_receiver=rc_receiver,
-            signing=_signing(ep, clock.now()),
-        )
+        self._autopilot: ArduSubEmulator | None = None
         self.ping1d = Ping1DDevice(self.sim, seed=config.seed)
         self.ping360 = Ping360Device(self.sim, speed_of_sound=1500.0)
-        self.endpoints: dict[str, CoreEndpoint] = {
-            "mavlink": CoreEndpoint("mavlink", self.autopilot, clock),
-            "ping1d": CoreEndpoint("ping1d", self.ping1d, clock),
-            "ping360": CoreEndpoint("ping360", self.ping360, clock),
-        }
+        self.endpoints: dict[str, CoreEndpoint] = {}
+        if autopilot == "emulator":
+            self._autopilot = ArduSubEmulator(
+                self.sim,
+                ep.autopilot,
+                ground_pressure_pa=config.tank.atmospheric_pressure_pa,
+                boot_time=clock.now(),
+                rc_receiver=rc_receiver,
+                signing=_signing(ep, clock.now()),
+            )
+            self.endpoints["mavlink"] = CoreEndpoint("mavlink", self._autopilot, clock)
+        self.endpoints["ping1d"] = CoreEndpoint("ping1d", self.ping1d, clock)
+        self.endpoints["ping360"] = CoreEndpoint("ping360", self.ping360, clock)
         #: The optional forward-looking Ping1D (``sim.sensors.ping1d_forward.enabled``).
         self.ping1d_forward: Ping1DDevice | None = None
         if self.sim.has_ping1d_forward:
@@ -130,6 +137,21 @@ class SimRunner:
         self._overruns = 0
         self._lateness = _Ring(_LATENESS_SAMPLES)
         self._busy = _Ring(_LATENESS_SAMPLES)
+
+    @property
+    def autopilot(self) -> ArduSubEmulator:
+        """The emulated autopilot.
+
+        Raises:
+            RuntimeError: the real firmware is the autopilot (``autopilot="sitl"``).
+        """
+        if self._autopilot is None:
+            raise RuntimeError("no emulated autopilot: the real firmware is ([sim] autopilot)")
+        return self._autopilot
+
+    @autopilot.setter
+    def autopilot(self, value: ArduSubEmulator) -> None:
+        self._autopilot = value
 
     # -- wiring --------------------------------------------------------------------------
 
@@ -189,7 +211,7 @@ class SimRunner:
                 _factory(server), local_addr=(ep.bind_address, port)
             )
             self._udp[name] = server
-        if ep.mavlink_tcp_port is not None:
+        if ep.mavlink_tcp_port is not None and "mavlink" in self.endpoints:
             self._tcp = TcpCoreServer(self.endpoints["mavlink"])
             await self._tcp.start(ep.bind_address, ep.mavlink_tcp_port)
 
@@ -202,6 +224,9 @@ class SimRunner:
             self._tcp = None
 
     def _frame(self, now: float, t0: float) -> None:
+        if self._autopilot is None:  # the JSON backend steps the physics with the firmware
+            self._tick_devices(now)
+            return
         physics_dt = self.sim.physics_dt
         target = math.floor((now - t0) / physics_dt + 1e-6)
         n = target - self._steps
@@ -212,7 +237,10 @@ class SimRunner:
         if n > 0:
             self.sim.step(n)
             self._steps += n
-        self.autopilot.tick(now)
+        self._autopilot.tick(now)
+        self._tick_devices(now)
+
+    def _tick_devices(self, now: float) -> None:
         self.ping1d.tick(now)
         self.ping360.tick(now)
         if self.ping1d_forward is not None:

@@ -26,6 +26,7 @@ connection to the MAVLink 2 codec instead, so they neither depend on nor change 
 
 from __future__ import annotations
 
+from rovapp.sim.sitl.instances import SitlError, SitlPorts, free_instance, sitl_ports
 from rovapp.testing_sitl.clients import (
     CommandAck,
     GcsPilot,
@@ -47,13 +48,9 @@ from rovapp.testing_sitl.firmware import (
     RC_RELEASE,
     ROVAPP_CHANNELS,
     SITL_ENV,
-    SitlError,
-    SitlPorts,
     SitlProcess,
     SitlTimeoutError,
     find_sitl,
-    free_instance,
-    sitl_ports,
     sitl_skip_reason,
 )
 from rovapp.vehicle.session import ARDUSUB_MODES

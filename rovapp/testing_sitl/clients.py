@@ -20,13 +20,13 @@ from typing import Any, Protocol, Self, TypeVar
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
+from rovapp.sim.sitl.instances import SitlError
 from rovapp.testing_sitl.firmware import (
     NEUTRAL_PWM,
     RC_IGNORE,
     RC_RELEASE,
     ROVAPP_CHANNELS,
     VEHICLE_IDS,
-    SitlError,
     SitlTimeoutError,
     accepts,
 )

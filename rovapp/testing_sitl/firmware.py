@@ -5,25 +5,25 @@ See :mod:`rovapp.testing_sitl` for the whole picture.
 
 from __future__ import annotations
 
-import contextlib
-import fcntl
-import functools
 import os
 import shutil
-import signal
 import socket
 import subprocess
-import sys
 import tempfile
 import time
 import weakref
-from collections.abc import Iterator, Mapping, Sequence
-from dataclasses import dataclass
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from types import TracebackType
 from typing import IO, Any, Self
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
+
+from rovapp.sim.sitl.instances import SitlError, SitlPorts, free_instance, sitl_ports
+from rovapp.sim.sitl.instances import end_group as _end_group
+from rovapp.sim.sitl.instances import instance_free as _instance_free
+from rovapp.sim.sitl.instances import lock_instance as _lock_instance
+from rovapp.sim.sitl.instances import pdeathsig_prefix as _pdeathsig_prefix
 
 #: Environment variable naming the SITL launcher (a ``run-sitl`` script).
 SITL_ENV = "ROVAPP_SITL"
@@ -46,13 +46,7 @@ CHANNEL_LATERAL = 6
 ROVAPP_CHANNELS: tuple[int, ...] = (CHANNEL_THROTTLE, CHANNEL_YAW, CHANNEL_FORWARD, CHANNEL_LATERAL)
 
 
-_BASE_PORTS = (5760, 5762, 5763)  # SERIAL0-2 of instance 0
-_RC_INPUT_UDP = 5501  # the firmware's simulated RC receiver (UDP), + 10·N as well
 VEHICLE_IDS = (1, 1)  # the firmware's sysid / compid
-
-
-class SitlError(Exception):
-    """The firmware or a client did not behave (did not start, refused a command, closed)."""
 
 
 class SitlTimeoutError(SitlError, TimeoutError):
@@ -93,113 +87,7 @@ def sitl_skip_reason() -> str:
 
 
 # --------------------------------------------------------------------------------------------
-# Ports and instances
-
-
-@dataclass(frozen=True)
-class SitlPorts:
-    """The MAVLink TCP ports of one SITL instance (all on 127.0.0.1)."""
-
-    serial0: int
-    serial1: int
-    serial2: int
-
-    def __iter__(self) -> Iterator[int]:
-        return iter((self.serial0, self.serial1, self.serial2))
-
-
-def sitl_ports(instance: int) -> SitlPorts:
-    """The TCP ports of ``SITL_INSTANCE=instance`` (every port + 10·instance)."""
-    if instance < 0:
-        raise ValueError(f"instance must be >= 0, got {instance}")
-    a, b, c = (port + 10 * instance for port in _BASE_PORTS)
-    return SitlPorts(a, b, c)
-
-
-def _port_free(port: int, kind: socket.SocketKind) -> bool:
-    with socket.socket(socket.AF_INET, kind) as s:
-        s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)  # as the firmware binds
-        try:
-            s.bind(("127.0.0.1", port))
-        except OSError:
-            return False
-    return True
-
-
-def _instance_free(instance: int) -> bool:
-    tcp = all(_port_free(port, socket.SOCK_STREAM) for port in sitl_ports(instance))
-    return tcp and _port_free(_RC_INPUT_UDP + 10 * instance, socket.SOCK_DGRAM)
-
-
-def _lock_instance(instance: int) -> IO[bytes] | None:
-    """An exclusive lock on ``instance`` among rovapp processes on this machine, or None."""
-    path = Path(tempfile.gettempdir()) / f"rovapp-sitl-instance-{instance}.lock"
-    handle = path.open("ab")
-    try:
-        fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
-    except OSError:
-        handle.close()
-        return None
-    return handle
-
-
-def free_instance(first: int = 0, count: int = 40) -> int:
-    """The first SITL instance number from ``first`` whose TCP ports are all free.
-
-    Raises:
-        SitlError: none of ``count`` instances is free.
-    """
-    for instance in range(first, first + count):
-        if _instance_free(instance):
-            return instance
-    raise SitlError(f"no free SITL instance in {first}..{first + count - 1}")
-
-
-# --------------------------------------------------------------------------------------------
 # The firmware process
-
-
-def _end_group(pgid: int, proc: subprocess.Popen[bytes] | None, grace: float) -> None:
-    """SIGTERM the process group, wait up to ``grace`` s, then SIGKILL what is left."""
-    with contextlib.suppress(ProcessLookupError, PermissionError):
-        os.killpg(pgid, signal.SIGTERM)
-    deadline = time.monotonic() + grace
-    if proc is not None:
-        with contextlib.suppress(subprocess.TimeoutExpired):
-            proc.wait(timeout=grace)
-    while time.monotonic() < deadline:  # the firmware itself, if the launcher went first
-        try:
-            os.killpg(pgid, 0)
-        except (ProcessLookupError, PermissionError):
-            break
-        time.sleep(0.05)
-    with contextlib.suppress(ProcessLookupError, PermissionError):
-        os.killpg(pgid, signal.SIGKILL)
-    if proc is not None and proc.poll() is None:
-        with contextlib.suppress(subprocess.TimeoutExpired):
-            proc.wait(timeout=5.0)
-
-
-@functools.cache
-def _pdeathsig_prefix() -> tuple[str, ...]:
-    """A command prefix that has the kernel SIGTERM the launcher if this process dies.
-
-    This covers the one case :meth:`SitlProcess.stop` cannot: the test process killed outright
-    (SIGKILL, or SIGTERM from a CI runner); the launcher's own trap then ends the firmware. It
-    uses util-linux ``setpriv --pdeathsig`` (Linux) and is empty where that is missing. The
-    signal follows the death of the *thread* that started the process, so start SITL from a
-    thread that outlives it (pytest fixtures run in the main thread).
-    """
-    setpriv = shutil.which("setpriv")
-    if sys.platform != "linux" or setpriv is None:
-        return ()
-    try:
-        usage = subprocess.run(
-            [setpriv, "--help"], capture_output=True, text=True, timeout=5, check=False
-        ).stdout
-    except (OSError, subprocess.SubprocessError):
-        return ()
-    return (setpriv, "--pdeathsig", "TERM") if "--pdeathsig" in usage else ()
 
 
 def _read_heartbeat(port: int, timeout: float) -> bool:

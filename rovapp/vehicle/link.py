@@ -55,6 +55,8 @@ __all__ = ["LINK_MESSAGES", "VehicleLink", "wait_with_clock"]
 T = TypeVar("T")
 
 #: Messages the link decodes whatever ``[vehicle] telemetry`` lists: its own state machine
+#: HEARTBEAT system_status values of an autopilot that has finished booting.
+_READY_STATES = frozenset({3, 4})  # MAV_STATE_STANDBY, MAV_STATE_ACTIVE
 #: (HEARTBEAT, COMMAND_ACK, STATUSTEXT), Topics.ATTITUDE, the simulator's ground truth
 #: (DEBUG_VECT) and parameter reads (PARAM_VALUE, for :attr:`VehicleLink.listeners`).
 LINK_MESSAGES: frozenset[str] = frozenset(
@@ -302,6 +304,24 @@ class VehicleLink(LinkCommands):
         state = self.session.autopilot
         assert state is not None
         return state
+
+    async def wait_booted(self, timeout_s: float) -> bool:
+        """Wait until the autopilot's HEARTBEAT says it is ready (STANDBY or ACTIVE).
+
+        ArduSub sends HEARTBEATs from its first second, with ``system_status`` CRITICAL until
+        its initialisation is done (measured on SITL: ~1.8 s after boot, when the barometer
+        calibration completes); a mode that needs depth is refused before that ("Depth sensor
+        is not connected"). Returns False when ``timeout_s`` passes first (a failsafe keeps it
+        CRITICAL too: the caller's command then says why).
+        """
+        deadline = self.clock.now() + timeout_s
+        while True:
+            state = self.session.autopilot
+            if state is not None and state.system_status in _READY_STATES:
+                return True
+            remaining = deadline - self.clock.now()
+            if remaining <= 0 or not await self._next_heartbeat(remaining):
+                return False
 
     # -- sending --------------------------------------------------------------------------------
     async def send(self, data: bytes) -> None:
