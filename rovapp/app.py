@@ -30,7 +30,41 @@ from rovapp.logs import get_logger
 from rovapp.messages import SensorHealth, Topics
 from rovapp.plugins import Behaviour, PluginContext, SensorDriver
 
-__all__ = ["App", "AppParts", "OutputStage", "Service", "build_plugins", "install_signal_handlers"]
+__all__ = [
+    "App",
+    "AppParts",
+    "OutputStage",
+    "Service",
+    "StartupTimeoutError",
+    "build_plugins",
+    "first_error",
+    "install_signal_handlers",
+]
+
+
+class StartupTimeoutError(RovappError):
+    """A component was not ready within ``[app] ready_timeout_s`` (exit status 1).
+
+    Attributes:
+        not_ready: each component not ready, with what its driver last said of itself.
+    """
+
+    def __init__(self, message: str, not_ready: Sequence[str]) -> None:
+        super().__init__(message)
+        self.not_ready = list(not_ready)
+
+
+def first_error(group: BaseExceptionGroup[Exception]) -> Exception:
+    """The first leaf of a (possibly nested) exception group: the failure that ended a run.
+
+    A service with its own TaskGroup (the supervisor's disarm, the link's readers) fails as a
+    group inside the app's group; the cause an operator needs is the exception at its bottom.
+    """
+    first: BaseException = group
+    while isinstance(first, BaseExceptionGroup):
+        first = first.exceptions[0]
+    assert isinstance(first, Exception)  # except* Exception groups hold only Exceptions
+    return first
 
 
 @runtime_checkable
@@ -124,6 +158,7 @@ class App:
         self.exit_reason = ""
         self._readiness: dict[str, asyncio.Event] = {}
         self._health: dict[str, SensorHealth] = {}
+        self._services: dict[str, Any] = {}  # by task name
         # Subscribed here so the drivers' first records (published as they start) are kept.
         self._health_sub = bus.queue(Topics.HEALTH, "app.readiness", maxsize=256)
 
@@ -138,6 +173,7 @@ class App:
         for svc in services:
             ready = asyncio.Event()
             tasks.append(tg.create_task(svc.run(ready), name=f"{stage}.{svc.name}"))
+            self._services[f"{stage}.{svc.name}"] = svc
             events.append(ready)
             self._readiness[str(svc.name)] = ready
         return events
@@ -183,7 +219,13 @@ class App:
         return out
 
     async def run(self, stop: asyncio.Event) -> int:
-        """Run until ``stop`` is set or a component fails; return the exit status (0 or 1)."""
+        """Run until ``stop`` is set or a component fails; return the exit status.
+
+        The run's last log line says how it ended, with the exit status systemd sees:
+        ``stopped`` (0: a requested stop, or a service that finished, with its reason),
+        ``failed`` (an expected failure: its cause and kind, no traceback) or ``crashed``
+        (a bug: with the traceback).
+        """
         shutdown = self.config.root.app.shutdown
         vehicle_tasks: list[asyncio.Task[None]] = []
         sensor_tasks: list[asyncio.Task[None]] = []
@@ -192,6 +234,9 @@ class App:
         try:
             async with asyncio.TaskGroup() as tg:
                 watcher = tg.create_task(stop.wait(), name="app.stop-signal")
+                # Model files first: a missing or bad one fails before a socket is opened or
+                # anything armed, not once the vehicle is ready to go.
+                await self._prepare()
                 sready = await self._start(tg, self.parts.sensors, "sensor", sensor_tasks)
                 try:
                     # The vehicle stage starts in order: the link (ready at the first autopilot
@@ -222,27 +267,40 @@ class App:
                     self.exit_reason = f"start-up timed out after {timeout_s:g} s; not ready: " + (
                         "; ".join(waiting) or "-"
                     )
-                    self.log.error(
-                        "startup_timeout", timeout_s=timeout_s, not_ready=waiting, exit_code=1
-                    )
-                    failed = TimeoutError(self.exit_reason)
+                    failed = StartupTimeoutError(self.exit_reason, waiting)
                 if stop.is_set() and not self.exit_reason:
                     self.exit_reason = "stop requested"
                 await self._shutdown(shutdown, vehicle_tasks, sensor_tasks, control_tasks)
                 watcher.cancel()
         except* Exception as group:
-            failed = group.exceptions[0]
-            if isinstance(failed, RovappError):
-                # an expected failure (link lost, signing mismatch, ...): one line with its
-                # cause and the exit status; tracebacks are for bugs
-                self.exit_reason = str(failed)
-                self.log.error("failed", error=str(failed), kind=type(failed).__name__, exit_code=1)
-            else:
-                self.log.error("crashed", error=repr(failed), exc_info=failed)
+            failed = first_error(group)
+            self.exit_reason = str(failed) if isinstance(failed, RovappError) else repr(failed)
             # The TaskGroup has cancelled everything; make sure the thrusters end neutral anyway.
             await self._safe_output(shutdown.output_s)
-        self.log.info("stopped", reason=self.exit_reason or repr(failed))
-        return 1 if failed is not None else 0
+        return self._exit_line(failed)
+
+    def _exit_line(self, failed: BaseException | None) -> int:
+        """Log the run's last line and return its exit status."""
+        if failed is None:
+            self.log.info("stopped", reason=self.exit_reason or "-", exit_code=0)
+            return 0
+        if isinstance(failed, RovappError):
+            # expected (link lost, signing mismatch, start-up timeout, ...): one line with its
+            # cause and the exit status; tracebacks are for bugs
+            fields: dict[str, Any] = {"kind": type(failed).__name__, "exit_code": failed.exit_code}
+            if isinstance(failed, StartupTimeoutError):
+                fields["not_ready"] = failed.not_ready
+            self.log.error("failed", error=str(failed), **fields)
+            return failed.exit_code
+        self.log.error("crashed", error=repr(failed), exit_code=1, exc_info=failed)
+        return 1
+
+    async def _prepare(self) -> None:
+        """Each control service's ``prepare()`` (model loading), if it has one."""
+        for svc in self.parts.control:
+            prepare = getattr(svc, "prepare", None)
+            if callable(prepare):
+                await prepare()
 
     async def _race(self, main: Any, stop_task: asyncio.Task[Any]) -> None:
         """Await ``main`` unless the stop signal comes first."""
@@ -263,8 +321,11 @@ class App:
         done, _ = await asyncio.wait(tasks, return_when=asyncio.FIRST_COMPLETED)
         for task in done:
             if not task.cancelled() and task.exception() is None:
-                # A service that returns on its own (e.g. the mission finished) ends the run.
-                self.exit_reason = f"{task.get_name()} finished"
+                # A service that returns on its own (e.g. the mission finished) ends the run;
+                # one that says why (``exit_reason``: "mission complete", "failsafe leak:…")
+                # names it in the last line.
+                why = getattr(self._services.get(task.get_name()), "exit_reason", "")
+                self.exit_reason = f"{task.get_name()} finished" + (f": {why}" if why else "")
 
     async def _safe_output(self, limit_s: float) -> None:
         if self.parts.output is None:

@@ -93,6 +93,8 @@ class ControlLoop:
         self.exit_on_finish = exit_on_finish
         self._finish_logged = False
         self._prepared = False
+        #: Why :meth:`run` returned on its own (the mission's end reason), else empty.
+        self.exit_reason = ""
         self.cycles = 0
         #: Cycles started by a trigger-topic publish (the rest ran on the period).
         self.triggered_cycles = 0
@@ -250,6 +252,8 @@ class ControlLoop:
                     self._finish_logged = True
                     self.log.info("mission finished", **_status_fields(self.mission, now))
                     if self.exit_on_finish:
+                        # the app's last line names why: "mission complete", "failsafe leak:…"
+                        self.exit_reason = self.mission.status(now).reason or "mission complete"
                         return
                 elif not self.mission.finished:
                     self._finish_logged = False

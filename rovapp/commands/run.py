@@ -29,12 +29,23 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
 
 def _run(args: argparse.Namespace) -> int:
     from rovapp.config import load_config
-    from rovapp.logs import configure_logging
+    from rovapp.errors import RovappError
+    from rovapp.logs import configure_logging, get_logger
 
-    loaded = load_config(config_path(args))
-    check_service_start(loaded.path, loaded.root.app.start, os.environ)
-    configure_logging(loaded.root.app.log_level, loaded.root.app.log_format)
-    return asyncio.run(_serve(loaded))
+    # Until the config says otherwise, the defaults: even a config that cannot be read ends
+    # as the one `failed` line (JSON for journald, console on a terminal) with its exit code.
+    configure_logging(cache=False)
+    try:
+        loaded = load_config(config_path(args))
+        check_service_start(loaded.path, loaded.root.app.start, os.environ)
+        configure_logging(loaded.root.app.log_level, loaded.root.app.log_format)
+        return asyncio.run(_serve(loaded))
+    except RovappError as exc:
+        # Raised before the app runs (config, plugins, ops set-up); the app logs its own.
+        get_logger("app").error(
+            "failed", error=str(exc), kind=type(exc).__name__, exit_code=exc.exit_code
+        )
+        return exc.exit_code
 
 
 def check_service_start(file: str, start: str, environ: Mapping[str, str]) -> None:

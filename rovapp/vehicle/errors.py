@@ -4,7 +4,13 @@ from __future__ import annotations
 
 from rovapp.errors import RovappError
 
-__all__ = ["CommandRejectedError", "CommandTimeoutError", "VehicleError", "VehicleLinkLostError"]
+__all__ = [
+    "CommandRejectedError",
+    "CommandTimeoutError",
+    "LinkOpenError",
+    "VehicleError",
+    "VehicleLinkLostError",
+]
 
 
 class VehicleError(RovappError):
@@ -38,3 +44,12 @@ class CommandRejectedError(VehicleError):
 
 class VehicleLinkLostError(VehicleError):
     """The autopilot's HEARTBEAT stopped; the output stage went neutral and tried to disarm."""
+
+
+class LinkOpenError(VehicleError):
+    """The connection's socket, port or device cannot be opened (in use, missing, no access)."""
+
+    def __init__(self, connection: str, exc: OSError) -> None:
+        super().__init__(f"[vehicle] connection {connection!r}: cannot open: {exc.strerror or exc}")
+        self.connection = connection
+        self.errno = exc.errno

@@ -32,7 +32,7 @@ from rovapp.safety.signing import check_signing_mismatch, enable_signing, load_s
 from rovapp.tasks import TaskSet
 from rovapp.vehicle.commands import LinkCommands
 from rovapp.vehicle.config import VehicleConfig
-from rovapp.vehicle.errors import CommandTimeoutError
+from rovapp.vehicle.errors import CommandTimeoutError, LinkOpenError
 from rovapp.vehicle.session import (
     AutopilotState,
     MavlinkSession,
@@ -184,7 +184,10 @@ class VehicleLink(LinkCommands):
             enable_signing(self.session, self.config)
             self._probe_key = load_signing_key(self.config.signing_key_file)
         if self._transport is None:
-            self._owned = await open_transport(self.config.connection, lock=self._peer_lock())
+            try:
+                self._owned = await open_transport(self.config.connection, lock=self._peer_lock())
+            except OSError as exc:  # port in use, no such device, permission: the user's to fix
+                raise LinkOpenError(self.config.connection, exc) from exc
             self._transport = self._owned
         self._tasks.spawn(self._reader(), "vehicle.link.reader")
         self._tasks.spawn(self._heartbeat_loop(), "vehicle.link.heartbeat")

@@ -218,6 +218,8 @@ rate_hz = 50
         proc.send_signal(signal.SIGTERM)
         rest = _read_events(proc, "stopped", 30.0)
         assert proc.wait(timeout=30) == 0
+        assert proc.stderr is not None
+        after = proc.stderr.read()  # the exit line is the last one
     finally:
         for p in (proc, sim):
             if p.poll() is None:
@@ -233,4 +235,5 @@ rate_hz = 50
     names = [e["event"] for e in rest]
     # Staged: shutdown begins, neutral then disarm happen, and only then the app stops.
     assert names.index("shutdown") < names.index("disarmed") < names.index("stopped")
-    assert rest[-1]["reason"] == "stop requested"
+    assert rest[-1]["reason"] == "stop requested" and rest[-1]["exit_code"] == 0
+    assert after == b""
