@@ -1,6 +1,7 @@
 """structlog, configured once at start.
 
-Human console output on a TTY, JSON lines otherwise (what journald stores best). The level comes
+Human console output on a terminal, JSON lines for journald, files and pipes
+(:func:`choose_format`). The level comes
 from config, overridden by ``ROVAPP_LOG_LEVEL``. Filtered-out levels cost nothing (structlog's
 filtering bound logger), which matters on a Raspberry Pi's control loop.
 """
@@ -10,11 +11,12 @@ from __future__ import annotations
 import logging
 import os
 import sys
+from collections.abc import Mapping
 from typing import Any, Literal, TextIO
 
 import structlog
 
-__all__ = ["LEVELS", "configure_logging", "get_logger", "resolve_level"]
+__all__ = ["LEVELS", "choose_format", "configure_logging", "get_logger", "resolve_level"]
 
 LEVELS: dict[str, int] = {
     "debug": logging.DEBUG,
@@ -30,6 +32,40 @@ def resolve_level(configured: str) -> str:
     return env if env in LEVELS else configured
 
 
+def _is_journal(stream: TextIO, environ: Mapping[str, str]) -> bool:
+    """Whether ``stream`` is systemd's journal stream (``JOURNAL_STREAM`` = its device:inode).
+
+    systemd sets ``JOURNAL_STREAM`` for a unit whose output goes to the journal; a shell
+    started from such a unit inherits it, so only a matching file counts (systemd.exec(5)).
+    """
+    dev, _, ino = environ.get("JOURNAL_STREAM", "").partition(":")
+    try:
+        st = os.fstat(stream.fileno())
+        return (st.st_dev, st.st_ino) == (int(dev), int(ino))
+    except (OSError, ValueError, AttributeError):  # no env, no file descriptor (StringIO)
+        return False
+
+
+def choose_format(
+    fmt: Literal["auto", "console", "json"],
+    stream: TextIO,
+    environ: Mapping[str, str] | None = None,
+) -> Literal["console", "json"]:
+    """The format ``auto`` stands for on ``stream``; ``console`` and ``json`` as given.
+
+    journald (``JOURNAL_STREAM`` names the stream): JSON lines, fields it keeps. A terminal:
+    console lines a person reads. Anything else (a pipe, a file): JSON lines for the machine.
+    """
+    if fmt != "auto":
+        return fmt
+    if _is_journal(stream, os.environ if environ is None else environ):
+        return "json"
+    try:
+        return "console" if stream.isatty() else "json"
+    except ValueError:  # a closed stream
+        return "json"
+
+
 def configure_logging(
     level: str = "info",
     fmt: Literal["auto", "console", "json"] = "auto",
@@ -41,15 +77,14 @@ def configure_logging(
 
     Args:
         level: minimum level name (see :data:`LEVELS`); ``ROVAPP_LOG_LEVEL`` wins over it.
-        fmt: ``console`` (coloured key=value), ``json`` (one object per line) or ``auto``.
+        fmt: ``console`` (coloured key=value), ``json`` (one object per line) or ``auto``
+            (:func:`choose_format`).
         stream: where to write; default standard error, so standard output stays for results.
         cache: cache loggers on first use (off in tests, which reconfigure).
     """
     out = stream if stream is not None else sys.stderr
-    if fmt == "auto":
-        fmt = "console" if out.isatty() else "json"
     renderer: Any
-    if fmt == "console":
+    if choose_format(fmt, out) == "console":
         renderer = structlog.dev.ConsoleRenderer(colors=out.isatty())
     else:
         renderer = structlog.processors.JSONRenderer(sort_keys=False)

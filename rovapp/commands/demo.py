@@ -113,8 +113,9 @@ def _run(args: argparse.Namespace) -> int:
     data = _raw(path)
     from rovapp.config import parse_config
 
-    parse_config(data, str(path))  # the file as written must be valid before any variant of it
-    configure_logging("warning", "console" if sys.stderr.isatty() else "json")
+    # the file as written must be valid before any variant of it
+    written = parse_config(data, str(path))
+    configure_logging("warning", written.root.app.log_format)
     if args.compare:
         return _compare(args, path, data)
     loaded = _variant(data, path, args.seed, args.direction, {}, obstacle=args.obstacle)
