@@ -24,7 +24,7 @@ import math
 from collections import Counter, deque
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, Protocol
+from typing import Any, Literal
 
 from rovapp.bus import BoundedQueue, Bus
 from rovapp.clock import Clock, next_tick
@@ -32,10 +32,10 @@ from rovapp.logs import get_logger
 from rovapp.messages import FailsafeEvent, SafetyStatus, SensorHealth, Topics
 from rovapp.safety.config import FaultRule, Reaction, SafetyConfig
 from rovapp.safety.gate import GateMode, SafetyGate
+from rovapp.safety.protocols import MissionControl, SupervisedLink, SupervisedOutput
 from rovapp.safety.thrusters import ThrusterWatch
 from rovapp.safety.wall import WallWatch
 from rovapp.safety.watch import RebootWatch, SensorWatch, leak_reported
-from rovapp.vehicle.session import AutopilotState
 
 __all__ = [
     "SUPERVISOR_TELEMETRY",
@@ -67,54 +67,6 @@ _HEALTH_NAMES = {"compass": "heading"}
 
 def _always() -> bool:
     return True
-
-
-class SupervisedLink(Protocol):
-    """What the supervisor reads from the vehicle link."""
-
-    @property
-    def link_up(self) -> bool:
-        """True while the autopilot HEARTBEAT is fresh."""
-        ...
-
-    @property
-    def autopilot(self) -> AutopilotState | None:
-        """The last autopilot HEARTBEAT."""
-        ...
-
-
-class SupervisedOutput(Protocol):
-    """What the supervisor needs from the output stage."""
-
-    @property
-    def latched(self) -> bool:
-        """True once ``safe_stop`` ran (we disarmed on purpose)."""
-        ...
-
-    async def safe_stop(self) -> None:
-        """Latch neutral and disarm."""
-        ...
-
-
-class MissionControl(Protocol):
-    """The mission's failsafe hooks (:class:`rovapp.mission.Mission`)."""
-
-    @property
-    def finished(self) -> bool:
-        """True once the mission ended."""
-        ...
-
-    def hold(self, now: float) -> None:
-        """Stop advancing."""
-        ...
-
-    def resume(self, now: float) -> None:
-        """Continue after a hold."""
-        ...
-
-    def abort(self, now: float, reason: str) -> None:
-        """Abort: surface and finish."""
-        ...
 
 
 @dataclass
@@ -189,29 +141,54 @@ class SafetySupervisor:
         self._leak = False
         self.wall = WallWatch(config)
         self._last_status = -math.inf
-        self._disarm_task: asyncio.Task[None] | None = None
+        # A DISARM reaction: "asked" by a check, "running" in the disarm task, "done".
+        self._disarm: Literal["", "asked", "running", "done"] = ""
+        self._disarm_wanted = asyncio.Event()
         self._reboot = RebootWatch(reboot_gap_s)
         #: Whether rovapp commands the vehicle now (the lifecycle replaces it).
         self.engaged: Callable[[], bool] = _always
 
     # -- service ------------------------------------------------------------------------------
     async def run(self, ready: asyncio.Event) -> None:
-        """Supervise at ``rate_hz`` until cancelled."""
+        """Supervise at ``rate_hz`` until cancelled; a disarm runs as its own named task.
+
+        Both tasks live in one TaskGroup: a failing disarm ends the supervisor (and with it
+        the app, which then sends neutral) instead of vanishing with a dropped task.
+        """
         self.start(self.clock.now())
-        ready.set()
-        period = 1.0 / self.config.rate_hz
         try:
-            while True:
-                self.check(self.clock.now())
-                if self._disarm_task is not None and self._disarm_task.done():
-                    await self._disarm_task  # surfaces its exception, if any
-                # on the shared tick grid: the other periodic loops wake the process with us
-                await self.clock.sleep_until(next_tick(self.clock.now(), period))
+            async with asyncio.TaskGroup() as tg:
+                tg.create_task(self._disarmer(), name="safety.disarm")
+                ready.set()
+                await self._checks()
         finally:
             for _, sub in self._subs:
                 sub.close()
-            if self._disarm_task is not None and not self._disarm_task.done():
-                self._disarm_task.cancel()
+
+    async def _checks(self) -> None:
+        period = 1.0 / self.config.rate_hz
+        while True:
+            self.check(self.clock.now())
+            # on the shared tick grid: the other periodic loops wake the process with us
+            await self.clock.sleep_until(next_tick(self.clock.now(), period))
+
+    async def _disarmer(self) -> None:
+        while True:
+            await self._disarm_wanted.wait()
+            self._disarm_wanted.clear()
+            await self.disarm_if_asked()
+
+    async def disarm_if_asked(self) -> None:
+        """Carry out the disarm a check asked for, once (``run``'s ``safety.disarm`` task).
+
+        ``check`` stays synchronous: it only records the request, so a test that steps
+        ``check`` by hand awaits this to see the disarm happen.
+        """
+        if self._disarm != "asked" or self.output is None:
+            return
+        self._disarm = "running"
+        await self.output.safe_stop()
+        self._disarm = "done"
 
     def start(self, now: float) -> None:
         """Subscribe and start counting silence from ``now`` (``run`` calls it)."""
@@ -446,8 +423,8 @@ class SafetySupervisor:
         Faults still active stay active, and START refuses while any is.
         """
         self.latched = Reaction.NONE
-        if self._disarm_task is not None and self._disarm_task.done():
-            self._disarm_task = None
+        if self._disarm == "done":
+            self._disarm = ""
 
     def _apply(self, now: float) -> None:
         if not self.engaged():
@@ -458,10 +435,9 @@ class SafetySupervisor:
         held = any(f.rule.reaction is Reaction.PAUSE_HOLD for f in self.active.values())
         if reaction is Reaction.DISARM:
             self.gate.mode = GateMode.NEUTRAL
-            if self._disarm_task is None and self.output is not None:
-                self._disarm_task = asyncio.create_task(
-                    self.output.safe_stop(), name="safety.disarm"
-                )
+            if not self._disarm and self.output is not None:
+                self._disarm = "asked"
+                self._disarm_wanted.set()
         elif reaction is Reaction.SURFACE:
             self.gate.mode = GateMode.SURFACE
         elif reaction in (Reaction.PAUSE_HOLD, Reaction.NEUTRAL):
@@ -482,7 +458,7 @@ class SafetySupervisor:
         """The supervisor's state now."""
         held = bool(getattr(self.mission, "held", False))
         aborted = bool(getattr(self.mission, "aborted", False))
-        output = "disarmed" if self._disarm_task is not None else self.gate.mode.value
+        output = "disarmed" if self._disarm else self.gate.mode.value
         active = tuple(sorted(f"{k}:{s}" for k, s in self.active))
         return SafetyStatus(now, output, held, aborted, active, dict(self.counts))
 

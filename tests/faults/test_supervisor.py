@@ -224,7 +224,7 @@ async def test_disarm_after_a_heartbeat_gap_is_an_autopilot_reset() -> None:
     rig.run(0.0, 1.0)
     rig.link.beat(3.0, armed=False, custom_mode=19)  # 2 s of silence, back in MANUAL: a reboot
     rig.sup.check(3.0)
-    await asyncio.sleep(0)  # the disarm task runs
+    await rig.sup.disarm_if_asked()  # what the safety.disarm task does
     resets = [e for e in rig.sup.events if e.fault == "autopilot_reset"]  # sensors stale too
     assert len(resets) == 1 and "heartbeat gap 2.0 s" in resets[0].detail
     assert rig.output.stops == 1 and rig.mission.aborted
@@ -241,7 +241,7 @@ async def test_disarm_after_the_boot_clock_went_back_is_an_autopilot_reset() -> 
     )
     rig.link.beat(1.05, armed=False, custom_mode=19)  # no gap: the boot clock tells
     rig.sup.check(1.05)
-    await asyncio.sleep(0)
+    await rig.sup.disarm_if_asked()
     assert [(e.fault, e.detail.split(" (")[0]) for e in rig.sup.events] == [
         ("autopilot_reset", "disarmed after a reboot")
     ]
@@ -340,7 +340,7 @@ async def test_each_reaction_reaches_the_gate_the_mission_and_the_output(
     rig.run(0.0, 1.0)
     assert rig.gate.mode is GateMode.PASS
     rig.run(1.05, 1.5, depth=3.2)  # below max_depth_m = 3.0
-    await asyncio.sleep(0)  # a disarm task runs
+    await rig.sup.disarm_if_asked()  # what the safety.disarm task does
     assert ("depth_limit", "depth") in rig.sup.active
     assert rig.sup.reaction() is reaction
     assert rig.gate.mode is gate_mode
@@ -374,3 +374,25 @@ def test_a_reversible_reaction_that_lasts_past_hold_max_s_aborts(reaction: React
     rig.run(10.95, 12.0, depth=3.2)
     assert [e.fault for e in rig.sup.events if e.active] == ["depth_limit", "hold_timeout"]
     assert rig.mission.aborted and rig.sup.latched is Reaction.ABORT
+
+
+async def test_the_disarm_runs_in_the_supervisors_task_group_and_its_failure_surfaces() -> None:
+    """Structured: the disarm is ``safety.disarm`` inside ``run``; a failing one ends ``run``."""
+    rig = depth_limit_rig(Reaction.DISARM)
+
+    class BrokenOutput(FakeOutput):
+        async def safe_stop(self) -> None:
+            await super().safe_stop()
+            raise RuntimeError("disarm refused")
+
+    rig.sup.output = rig.output = BrokenOutput()
+    for t in (0.0, 0.05):
+        rig.feed(t, depth=3.2)
+    task = asyncio.ensure_future(rig.sup.run(asyncio.Event()))
+    while not task.done():
+        rig.feed(rig.clock.now(), depth=3.2)
+        await rig.clock.advance(0.05)
+    with pytest.raises(ExceptionGroup) as caught:
+        await task
+    assert [type(e) for e in caught.value.exceptions] == [RuntimeError]
+    assert rig.output.stops == 1  # the disarm ran, once
