@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import asyncio
 import json
 import math
 
@@ -146,7 +145,7 @@ async def test_supervisor_disarms_on_a_dead_thruster_and_counts_it() -> None:
             s = servo(roll=0.15, down=0.3) if rolled else servo(down=0.11)
             rig.bus.publish(Topics.TELEMETRY, MavlinkTelemetry(t, "SERVO_OUTPUT_RAW", s))
         rig.sup.check(t)
-        await asyncio.sleep(0)  # the disarm task runs
+        await rig.sup.disarm_if_asked()  # what the safety.disarm task does
         while (msg := sub.poll()) is not None:
             status.append(msg)
     events = [e for e in rig.sup.events if e.fault == "thruster_fault"]
