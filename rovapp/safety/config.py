@@ -249,8 +249,9 @@ class SafetyConfig(StrictModel):
         gt=0,
         le=180,
         description="readings while the heading swung more than this within wall_turn_window_s"
-        " do not count: a corner turn (~90°) brings the next wall into the side beams, down to"
-        " ~0.3 m for ~3 s, receding; a push onto the wall swings the vehicle by up to ~22°",
+        " do not count if the mission turned within it (scan, align, turn, reacquire): a corner"
+        " turn (~90°) brings the next wall into the side beams, down to ~0.3 m for ~3 s,"
+        " receding; a push while following a wall counts however far it swings",
     )
     wall_turn_window_s: float = Field(
         3.0,

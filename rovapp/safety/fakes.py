@@ -41,6 +41,7 @@ class FakeMission:
 
     finished: bool = False
     held: bool = False
+    phase: str = "follow"  # a rovapp.mission.Phase value; "turn" for a corner
     aborted: bool = False
     calls: list[str] = field(default_factory=list)
 

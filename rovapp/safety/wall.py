@@ -12,7 +12,12 @@ normal 0.5-0.7 m must not hold an episode: it clears at the plain hysteresis.) A
 turn swings the next wall into the side beams, close by design of the corner (the mission's
 front-distance net turns at ``front_stop_m``) and receding as the wall-distance behaviour takes
 over: readings taken while the heading swung more than ``wall_turn_deg`` within
-``wall_turn_window_s`` do not count.
+``wall_turn_window_s`` do not count — if the mission turned the vehicle on purpose within that
+window (:data:`MISSION_TURNS`). The swing alone cannot tell a corner from a push: a current or a
+collision that slews the vehicle onto the wall it follows swings the heading too, and then the
+ranges are what matters. The ranges cannot tell them apart either (in a turn the side beams
+close on the next wall, down to ``front_stop_m``, just as in a push), so the mission's phase
+does: a swing while it follows a wall (or approaches one, or changes depth) is a push.
 """
 
 from __future__ import annotations
@@ -23,7 +28,11 @@ from collections import deque
 from rovapp.messages import RangeReading, SonarScan
 from rovapp.safety.config import SafetyConfig
 
-__all__ = ["WallWatch"]
+__all__ = ["MISSION_TURNS", "WallWatch"]
+
+#: Mission phases (:class:`rovapp.mission.Phase` values) that turn the vehicle on purpose: the
+#: initial scan and alignment, the corner turn and the reacquisition of the next wall.
+MISSION_TURNS = frozenset({"scan", "align", "turn", "reacquire"})
 
 #: (stamp, degrees) kept for the turn window; bounded in case nobody prunes it.
 _HEADINGS_KEPT = 4096
@@ -43,10 +52,15 @@ class WallWatch:
         self.config = config
         self._close_since: float | None = None
         self._headings: deque[tuple[float, float]] = deque(maxlen=_HEADINGS_KEPT)
+        self._mission_turned = -math.inf
 
     def heading(self, stamp: float, deg: float) -> None:
         """Offer one heading reading (degrees) for the turn window."""
         self._headings.append((stamp, deg))
+
+    def mission_turning(self, stamp: float) -> None:
+        """The mission turns the vehicle on purpose at ``stamp`` (a phase in MISSION_TURNS)."""
+        self._mission_turned = stamp
 
     def check(self, now: float, scan: SonarScan | None, ping: RangeReading | None) -> str | None:
         """The fault's detail once the wall has been too close for ``wall_hold_s``, else None.
@@ -55,7 +69,10 @@ class WallWatch:
         """
         c = self.config
         ranges = self._wall_ranges(now, scan, ping)
-        turning = self._heading_swing(now) > c.wall_turn_deg
+        # A swing counts as a turn only if the mission turned within the window (its settling
+        # out included); without one it is a push, and the readings count.
+        turned = now - self._mission_turned <= c.wall_turn_window_s
+        turning = turned and self._heading_swing(now) > c.wall_turn_deg
         near = [(d, what) for d, what, clear in ranges if d < clear]
         if turning or not near:
             self._close_since = None

@@ -169,17 +169,52 @@ def test_readings_while_turning_do_not_count() -> None:
     """A corner turn swings the next wall into the side beams; they count once steady."""
     rig = Rig()
     rig.run(0.0, 1.0)
+    rig.mission.phase = "turn"
     t = 1.05
     while t <= 4.0 + 1e-9:  # a 45 °/s turn with the wall at 0.35 m
         rig.feed(t, sonar=0.35, heading=90.0 + 45.0 * (t - 1.0))
         rig.sup.check(t)
         t += 0.05
     assert not rig.sup.events
+    rig.mission.phase = "follow"  # the settling-out still counts as the turn's (window)
     rig.run(4.05, 8.5, sonar=0.35, heading=225.0)  # steady: the 3 s window, then the 1 s hold
     assert [e.fault for e in rig.sup.events] == ["wall_too_close"]
     # At most wall_turn_deg = 30° of swing in the last 3 s from 6.33 s (the heading 3 s
     # before reached 195°), then 1 s of hold.
     assert 7.3 <= rig.sup.events[0].stamp <= 7.5
+
+
+def _swing(rig: Rig, phase: str, closing: bool) -> None:
+    """1 s steady, then 1.5 s swinging 40° at 0.35 m (closing from 0.6 m, or sitting there)."""
+    rig.run(0.0, 1.0)
+    rig.mission.phase = phase
+    t = 1.05
+    while t <= 2.5 + 1e-9:
+        k = (t - 1.0) / 1.5
+        rig.feed(t, sonar=0.6 - 0.25 * min(1.0, 2 * k) if closing else 0.35, heading=90 + 40 * k)
+        rig.sup.check(t)
+        t += 0.05
+    rig.run(2.55, 4.0, sonar=0.35, heading=130.0)
+
+
+def test_a_push_that_swings_more_than_the_turn_rule_still_trips() -> None:
+    """Slewed 40° onto the followed wall while following it: the swing is no corner turn."""
+    pushed = Rig()
+    _swing(pushed, "follow", closing=True)
+    assert [e.fault for e in pushed.sup.events] == ["wall_too_close"]
+    # below 0.45 m from ~1.4 s, held 1 s: the swing hid nothing
+    assert 2.3 <= pushed.sup.events[0].stamp <= 2.6
+    # the same readings during the mission's corner turn (and 3 s after it) do not count
+    turning = Rig()
+    _swing(turning, "turn", closing=True)
+    assert not turning.sup.events
+
+
+def test_without_a_mission_a_swing_is_no_excuse() -> None:
+    rig = Rig()
+    rig.sup.mission = None
+    _swing(rig, "turn", closing=False)
+    assert [e.fault for e in rig.sup.events] == ["wall_too_close"]
 
 
 def test_leak_surfaces_and_latches() -> None:
