@@ -33,7 +33,12 @@ class EdgeConfig(StrictModel):
     )
     max_age_s: float = Field(0.5, gt=0, le=10, description="Ping1D staleness limit")
     min_confidence: float = Field(0.5, ge=0, le=1, description="lower confidence is invalid")
-    min_range_m: float = Field(0.3, ge=0, le=5, description="shorter readings are invalid")
+    min_range_m: float = Field(
+        0.5,
+        ge=0,
+        le=5,
+        description="shorter readings are invalid (the Ping's published minimum range: 0.5 m)",
+    )
     max_range_m: float = Field(30.0, gt=0, le=100, description="longer readings are invalid")
     sonar_fallback: bool = Field(True, description="use the sonar's 180° beam when Ping1D fails")
     sonar_max_age_s: float = Field(

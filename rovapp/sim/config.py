@@ -208,7 +208,13 @@ class Ping1DConfig(_Frozen):
     beam_width_deg: float = Field(
         default=30.0, gt=0.0, le=60.0, description="Full cone angle of the beam, degrees."
     )
-    min_range_m: float = Field(default=0.5, ge=0.0, le=5.0, description="Blind zone, m.")
+    # The modelled device is the original Ping (Ping1D firmware 3.x): 30 m range and a 30° beam,
+    # as Blue Robotics' technical guide gave them before Ping2 (100 m, 25°; same page, now:
+    # https://bluerobotics.com/learn/ping-sonar-technical-guide/), and its 0.5 m minimum range
+    # (datasheet). The app's [behaviours.edge] min_range_m is the same 0.5 m: docs/sensors.md.
+    min_range_m: float = Field(
+        default=0.5, ge=0.0, le=5.0, description="Blind zone, m (the Ping's published 0.5 m)."
+    )
     max_range_m: float = Field(default=30.0, ge=1.0, le=100.0, description="Maximum range, m.")
     noise_fraction: float = Field(
         default=0.005, ge=0.0, le=0.1, description="Range noise standard deviation / range."
