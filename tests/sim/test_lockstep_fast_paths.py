@@ -20,11 +20,13 @@ from brping import definitions as d
 from rovapp.ping_protocol import PING360_DEFINITIONS, encode_message
 from rovapp.sim.autopilot.constants import Mode
 from rovapp.sim.autopilot.control import (
-    _CAPTURE_RATE,
     DEAD_ZONE,
     MAX_ANGLE,
     MAX_YAW_RATE,
     YAW_FF,
+    YAW_RELEASE_S,
+    YAW_TC,
+    YAW_TC_STOP,
     Axes,
     Estimate,
     ModeController,
@@ -130,7 +132,7 @@ class _PlainController(ModeController):
         if mode in (Mode.MANUAL, Mode.ACRO):
             return sticks
         roll = self._plain_roll(sticks.roll, est)
-        yaw = self._plain_yaw(sticks.yaw, est)
+        yaw = self._plain_yaw(sticks.yaw, est, dt)
         if mode == Mode.STABILIZE:
             throttle = sticks.throttle
         else:
@@ -141,20 +143,25 @@ class _PlainController(ModeController):
         target = _dz(stick) * MAX_ANGLE
         return _clip(self._kp_roll * (target - est.roll) - self._kd_roll * est.p, 0.5)
 
-    def _plain_yaw(self, stick: float, est: Estimate) -> float:
+    def _plain_yaw(self, stick: float, est: Estimate, dt: float) -> float:
         demand = _dz(stick)
         if demand != 0.0:
             self._heading_target = None
+            self._since_yaw = 0.0
             rate_target = demand * MAX_YAW_RATE
         else:
-            if self._heading_target is None and abs(est.r) < _CAPTURE_RATE:
-                self._heading_target = est.yaw
-            rate_target = (
-                self._kp_heading * _wrap(self._heading_target - est.yaw)
-                if self._heading_target is not None
-                else 0.0
-            )
-        return _clip(YAW_FF * rate_target + self._kp_yaw_rate * (rate_target - est.r))
+            self._since_yaw += dt
+            if self._since_yaw < YAW_RELEASE_S:
+                rate_target = 0.0
+            else:
+                if self._heading_target is None:
+                    self._heading_target = est.yaw
+                rate_target = self._kp_heading * _wrap(self._heading_target - est.yaw)
+        prev = self._rate_cmd
+        tc = YAW_TC_STOP if abs(rate_target) < abs(prev) else YAW_TC
+        self._rate_cmd = prev + (rate_target - prev) * min(1.0, dt / tc)
+        cmd = self._rate_cmd
+        return _clip(YAW_FF * cmd + self._kp_yaw_rate * (cmd - est.r))
 
 
 def test_mode_controller_update_is_the_plain_form() -> None:

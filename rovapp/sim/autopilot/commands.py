@@ -166,7 +166,7 @@ class CommandHandler:
             return FAILED
         if mode == Mode.SURFTRAK:
             ap.statustext(M.MAV_SEVERITY_INFO, "waiting for a rangefinder reading")
-        ap.set_mode(mode)
+        ap.set_mode(mode, announce=True)
         return ACCEPTED
 
 

@@ -26,8 +26,17 @@ MAX_CLIMB: Final = 2.0
 SURFACE_CLIMB: Final = 0.5
 #: Yaw demand per rad/s of yaw rate, from the manual-mode response (0.25 → 38.7 °/s).
 YAW_FF: Final = 0.25 / math.radians(38.7)
-#: Yaw rate below which a neutral stick captures the heading to hold.
-_CAPTURE_RATE: Final = math.radians(5.0)
+#: After the yaw stick returns to neutral, ArduSub commands zero yaw rate for this long and
+#: then holds the heading it reached (``mode_stabilize.cpp``/``mode_althold.cpp``: "give 250ms
+#: to slow down, then set target heading"); measured on the real firmware
+#: (bench/sitl_fidelity.py), the vehicle turns on past the release heading as a result.
+YAW_RELEASE_S: Final = 0.25
+#: Time constant of the yaw-rate target's first-order shaping (ArduPilot shapes pilot input,
+#: ``ATC_INPUT_TC``); fitted to the real firmware's rise time and stop (bench/sitl_fidelity.py).
+YAW_TC: Final = 0.1
+#: The same while the target slows the turn down: the real firmware stops a turn much more
+#: gently than it starts one (≈ 0.9 s from 32 °/s to < 1 °/s against a 0.12 s rise).
+YAW_TC_STOP: Final = 0.3
 
 
 # NamedTuples rather than frozen dataclasses: both are built on every 100 Hz tick, and a frozen
@@ -89,7 +98,7 @@ class ModeController:
         kp_alt: float = 2.5,
         kp_climb: float = 4.0,
         ki_climb: float = 6.0,
-        kp_heading: float = 2.0,
+        kp_heading: float = 1.0,
         kp_yaw_rate: float = 0.5,
         kp_roll: float = 1.5,
         kd_roll: float = 0.3,
@@ -100,6 +109,10 @@ class ModeController:
         self._alt_target: float | None = None
         self._heading_target: float | None = None
         self._thr_i = 0.0
+        #: Time since the yaw stick was last out of its dead zone (s).
+        self._since_yaw = math.inf
+        #: The shaped yaw-rate target (rad/s).
+        self._rate_cmd = 0.0
 
     @property
     def alt_target(self) -> float | None:
@@ -116,6 +129,8 @@ class ModeController:
         self._alt_target = None
         self._heading_target = None
         self._thr_i = 0.0
+        self._since_yaw = math.inf  # a new mode holds the heading it starts with
+        self._rate_cmd = 0.0
 
     def update(self, mode: int, sticks: Axes, est: Estimate, dt: float) -> Axes:
         """Return motor demands for ``mode`` given the pilot's ``sticks``."""
@@ -137,13 +152,20 @@ class ModeController:
         demand = 0.0 if a <= dz else math.copysign((a - dz) / (1 - dz), v)
         if demand != 0.0:
             self._heading_target = None
+            self._since_yaw = 0.0
             rate_target = demand * MAX_YAW_RATE
         else:
-            if self._heading_target is None and abs(est.r) < _CAPTURE_RATE:
-                self._heading_target = est.yaw
-            held = self._heading_target
-            rate_target = self._kp_heading * _wrap(held - est.yaw) if held is not None else 0.0
-        yaw = max(-1.0, min(1.0, YAW_FF * rate_target + self._kp_yaw_rate * (rate_target - est.r)))
+            self._since_yaw += dt
+            if self._since_yaw < YAW_RELEASE_S:
+                rate_target = 0.0  # slow down first; the heading to hold is taken after
+            else:
+                if self._heading_target is None:
+                    self._heading_target = est.yaw
+                rate_target = self._kp_heading * _wrap(self._heading_target - est.yaw)
+        prev = self._rate_cmd
+        tc = YAW_TC_STOP if abs(rate_target) < abs(prev) else YAW_TC
+        cmd = self._rate_cmd = prev + (rate_target - prev) * min(1.0, dt / tc)
+        yaw = max(-1.0, min(1.0, YAW_FF * cmd + self._kp_yaw_rate * (cmd - est.r)))
         if mode == Mode.STABILIZE:
             throttle = sticks.throttle
         else:

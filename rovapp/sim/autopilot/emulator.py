@@ -99,6 +99,8 @@ class ArduSubEmulator:
         self._tilt = float(NEUTRAL)
         self.motors: list[float] = [float(NEUTRAL)] * 6
         self._applied: list[float] = []
+        #: A mode change waits to be announced by an extra HEARTBEAT (:meth:`set_mode`).
+        self._announce = False
         #: Messages dropped for coming from a sysid that may not drive the vehicle.
         self.ignored_inputs = 0
         #: RC_CHANNELS_OVERRIDE frames obeyed, and the time of the last one that set a value.
@@ -196,11 +198,18 @@ class ArduSubEmulator:
             self.armed = False
             self.statustext(M.MAV_SEVERITY_INFO, "Disarming motors")
 
-    def set_mode(self, mode: int) -> None:
-        """Switch mode (validated by the caller) and restart the controllers' targets."""
+    def set_mode(self, mode: int, *, announce: bool = False) -> None:
+        """Switch mode (validated by the caller) and restart the controllers' targets.
+
+        With ``announce``, a mode that changed is announced by a HEARTBEAT at the next tick
+        (after the COMMAND_ACK), beside the 1 Hz schedule: the real firmware does so (measured
+        by bench/sitl_fidelity.py: the HEARTBEAT with the new mode follows the COMMAND_ACK
+        within the same 5 ms), so a GCS waiting for it is not held up to a second.
+        """
         if mode != self.mode:
             self.mode = mode
             self.controller.reset()
+            self._announce = self._announce or announce
 
     # -- inputs --------------------------------------------------------------------------
 
@@ -300,6 +309,10 @@ class ArduSubEmulator:
             self._plant.set_motor_pwm(self.motors)
             self._applied = list(self.motors)
         due = self.streams.due(now)
+        if self._announce:
+            self._announce = False
+            if M.MAVLINK_MSG_ID_HEARTBEAT not in due:  # the scheduled one says it anyway
+                self.send(build(M.MAVLINK_MSG_ID_HEARTBEAT, self.context(now, chans, truth=False)))
         if due:
             ctx = self.context(now, chans, truth=not _TRUTH_IDS.isdisjoint(due))
             for msg_id in due:
