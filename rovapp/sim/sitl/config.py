@@ -22,6 +22,13 @@ BUILD_HINT = (
 )
 
 
+#: Parameters the firmware boots with unless ``[sim.sitl] params`` says otherwise. SITL's
+#: second barometer (the Bar30, SCALED_PRESSURE2) defaults to SIM_BAR2_RND 0.2: 11 hPa (11 cm
+#: of water) standard deviation, measured; 0.002 gives 11 Pa, close to a Bar30 (the simulator's
+#: own model: 8 Pa noise, 20 Pa steps).
+DEFAULT_PARAMS: dict[str, float] = {"SIM_BAR2_RND": 0.002}
+
+
 class SitlConfig(BaseModel):
     """How ``rovapp sim --autopilot sitl`` and ``rovapp demo --autopilot sitl`` run the firmware.
 
@@ -53,7 +60,8 @@ class SitlConfig(BaseModel):
     speedup: float = Field(100.0, gt=0.0, le=10_000.0, description="--speedup in lockstep runs")
     frame_rate_hz: int = Field(400, ge=400, le=2000, description="SIM_RATE_HZ and physics rate")
     params: dict[str, float] = Field(
-        default_factory=dict, description="parameters set from boot, e.g. RC_OVERRIDE_TIME"
+        default_factory=lambda: dict(DEFAULT_PARAMS),
+        description="parameters set from boot, e.g. RC_OVERRIDE_TIME",
     )
     boot_at_surface: bool = Field(True, description="start at the surface: ArduSub zeroes depth")
     boot_timeout_s: float = Field(30.0, gt=0.0, description="wait for the first servo frame, s")
