@@ -167,6 +167,13 @@ class ThrusterWatchConfig(StrictModel):
     yaw_steady_deg_s: float = Field(
         4.0, gt=0, le=90, description="... and a yaw rate that changed less than this in 0.3 s"
     )
+    yaw_rate_min_deg_s: float = Field(
+        8.0,
+        ge=0,
+        le=90,
+        description="... turning at least this fast, in the effort's direction (a rate loop "
+        "with an integrator holds effort against a disturbance without turning)",
+    )
     yaw_rate_gain_deg_s: float = Field(
         207.0, gt=0, le=5000, description="healthy steady turn rate per sqrt(effort) past ..."
     )

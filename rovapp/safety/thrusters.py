@@ -170,6 +170,12 @@ class ThrusterWatch:
         before = [a for a in self._attitude if a[0] <= t_now - _STEADY_LOOKBACK_S + 1e-6]
         if not before or abs(math.degrees(rate - before[-1][2])) > c.yaw_steady_deg_s:
             return
+        if math.degrees(rate) * math.copysign(1.0, yaw) < c.yaw_rate_min_deg_s:
+            # not a turn: ArduSub's rate loop has an integrator, so it holds yaw effort
+            # against a steady disturbance (the T200s' weaker reverse thrust while surging)
+            # or brakes a turn, without the turn the model describes (measured on SITL:
+            # effort +0.11 at -2.7 deg/s); a lost horizontal slows a turn, never stops one
+            return
         past = abs(yaw) - c.yaw_dead_band
         if past <= 0:
             return
