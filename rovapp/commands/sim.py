@@ -6,8 +6,9 @@ import argparse
 import asyncio
 import signal
 import sys
+from collections.abc import Coroutine
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 from rovapp.errors import ConfigError
 
@@ -37,6 +38,15 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         metavar="FILE",
         help="config file whose [sim] table (and [sim.endpoints]) to use; defaults otherwise",
     )
+    parser.add_argument(
+        "--autopilot",
+        choices=("emulator", "sitl"),
+        default=None,
+        help="who flies the vehicle (default: the config's [sim] autopilot): rovapp's ArduSub "
+        "emulator (MAVLink on the [sim.endpoints] ports), or the real ArduSub firmware (SITL: "
+        "[sim.sitl] launcher or $ROVAPP_SITL, in real time, MAVLink on its TCP ports "
+        "5760/5762/5763 + 10 per instance) with this simulator as its JSON physics",
+    )
     parser.set_defaults(handler=run)
 
 
@@ -59,6 +69,9 @@ def run(args: argparse.Namespace) -> int:
     """Handler of ``rovapp sim``: serve until SIGINT/SIGTERM, then exit 0."""
     path = Path(args.file) if getattr(args, "file", None) else None
     config, endpoints = read_sim_config(path)
+    autopilot = getattr(args, "autopilot", None) or getattr(config, "autopilot", "emulator")
+    if autopilot == "sitl":
+        return asyncio.run(_serve_sitl(config, endpoints, str(path or "[sim.sitl]")))
     return asyncio.run(_serve(config, endpoints))
 
 
@@ -67,20 +80,65 @@ async def _serve(config: SimConfig, endpoints: EndpointsConfig) -> int:
     from rovapp.sim.runner import SimRunner
 
     runner = SimRunner(config, WallClock(), endpoints=endpoints)
+    await _serve_runner(runner)
+    return 0
+
+
+async def _serve_runner(runner: SimRunner, *extra: Coroutine[Any, Any, None]) -> None:
+    """Run ``runner`` (and ``extra`` tasks) until SIGINT/SIGTERM."""
     loop = asyncio.get_running_loop()
     for sig in (signal.SIGINT, signal.SIGTERM):
         loop.add_signal_handler(sig, runner.stop)
     ready = asyncio.Event()
     try:
         async with asyncio.TaskGroup() as tg:
-            tg.create_task(runner.run(ready), name="sim.runner")
+            runner_task = tg.create_task(runner.run(ready), name="sim.runner")
             tg.create_task(_announce(runner, ready), name="sim.announce")
+            others = [tg.create_task(c, name=f"sim.sitl.{i}") for i, c in enumerate(extra)]
+            await runner_task
+            for task in others:  # the runner ended (a signal): the firmware goes too
+                task.cancel()
     except* OSError as group:
         exc = group.exceptions[0]
         raise ConfigError("[sim.endpoints]", f"cannot open a server: {exc}") from exc
     finally:
         for sig in (signal.SIGINT, signal.SIGTERM):
             loop.remove_signal_handler(sig)
+
+
+async def _serve_sitl(config: SimConfig, endpoints: EndpointsConfig, file: str) -> int:
+    """``rovapp sim --autopilot sitl``: the firmware in real time on this world's physics."""
+    from rovapp.clock import WallClock
+    from rovapp.config import SimSection
+    from rovapp.sim.runner import SimRunner
+    from rovapp.sim.sitl.backend import RealtimeDriver, watch_firmware
+    from rovapp.sim.sitl.instances import SitlError
+    from rovapp.sim.sitl.physics import JsonPhysics
+    from rovapp.sim.sitl.session import SitlSession
+
+    sitl_cfg = config.sitl if isinstance(config, SimSection) else SimSection().sitl
+    update: dict[str, object] = {"physics_rate_hz": float(sitl_cfg.frame_rate_hz)}
+    if sitl_cfg.boot_at_surface:
+        update["start"] = config.start.model_copy(update={"depth_m": 0.0})
+    physics_cfg = config.model_copy(update=update)
+    try:
+        async with SitlSession(sitl_cfg, speedup=1.0, file=file) as sitl:
+            runner = SimRunner(physics_cfg, WallClock(), endpoints=endpoints, autopilot="sitl")
+            driver = RealtimeDriver(
+                sitl.link,
+                JsonPhysics(runner.sim),
+                boot_timeout_s=sitl_cfg.boot_timeout_s,
+                stall_timeout_s=sitl_cfg.stall_timeout_s,
+            )
+            ports = sitl.ports
+            print(
+                f"rovapp sim: ArduSub SITL instance {sitl.instance}, MAVLink tcp:127.0.0.1:"
+                f"{ports.serial0} (SERIAL0), :{ports.serial1}, :{ports.serial2}",
+                flush=True,
+            )
+            await _serve_runner(runner, driver.run(), watch_firmware(sitl.firmware, sitl.link))
+    except* SitlError as group:
+        raise group.exceptions[0] from None
     return 0
 
 
@@ -88,8 +146,11 @@ async def _announce(runner: SimRunner, ready: asyncio.Event) -> None:
     # one line a supervisor or a test can read to learn the bound ports (0 = ephemeral)
     await ready.wait()
     parts = [f"{name}={host}:{port}" for name, (host, port) in runner.addresses.items()]
-    out = ", ".join(runner.endpoints_config.mavlink_udp_out) or "none"
-    print(f"rovapp sim: listening {' '.join(parts)} mavlink_out={out}", flush=True)
+    line = f"rovapp sim: listening {' '.join(parts)}"
+    if "mavlink" in runner.endpoints:  # the emulator's; the firmware serves its own TCP ports
+        out = ", ".join(runner.endpoints_config.mavlink_udp_out) or "none"
+        line += f" mavlink_out={out}"
+    print(line, flush=True)
 
 
 if __name__ == "__main__":  # pragma: no cover - `python -m rovapp.commands.sim` until cli lists it

@@ -51,6 +51,8 @@ _T = TypeVar("_T")
 _POLL_EVERY = 64
 #: Simulated time the firmware runs before the app starts (it boots and opens its ports).
 _SITL_BOOT_S = 1.0
+#: Virtual time the app gets to stop after the firmware failed (its stop sequence times out).
+_SITL_WIND_DOWN_S = 10.0
 
 
 class LockstepSelector(selectors.BaseSelector):
@@ -196,6 +198,23 @@ def random_start(seed: int, length_x: float, width_y: float, margin_m: float = 0
         depth_m=rng.uniform(0.3, 1.5),
         yaw_deg=rng.uniform(-180.0, 180.0),
     )
+
+
+async def _wind_down(
+    app_task: asyncio.Task[int],
+    stop: asyncio.Event,
+    clock: VirtualClock,
+    advance_to: Callable[[float], Awaitable[None]],
+) -> None:
+    """Stop the app and move the clock without the firmware until it ended (bounded)."""
+    stop.set()
+    for _ in range(2):  # a stop, then a cancellation: each within the bound of virtual time
+        limit = clock.now() + _SITL_WIND_DOWN_S
+        while not app_task.done() and clock.now() < limit:
+            await advance_to(clock.now() + 0.1)
+        if app_task.done():
+            return
+        app_task.cancel()
 
 
 async def _run_sitl(loaded: LoadedConfig, **kwargs: Any) -> DemoResult:
@@ -394,49 +413,60 @@ async def _run(
         )
         await clock.settle()
         app_task = tg.create_task(app.run(stop), name="demo.app")
-        while True:
-            while not app_task.done():
-                if clock.now() >= max_sim_s and not stop.is_set():
-                    stop.set()
-                await advance(step_s)
+        try:
+            while True:
+                while not app_task.done():
+                    if clock.now() >= max_sim_s and not stop.is_set():
+                        stop.set()
+                    await advance(step_s)
+                    if on_step is not None:
+                        on_step(clock.now(), runner, app)
+                status = app_task.result()
+                if restart_s is None or status == 0 or stop.is_set() or clock.now() >= max_sim_s:
+                    break
+                # systemd's Restart=on-failure: after RestartSec a fresh process on the same vehicle
+                restart_at = clock.now() + restart_s
+                while clock.now() < restart_at:
+                    await advance(min(step_s, restart_at - clock.now()))
+                    if on_step is not None:
+                        on_step(clock.now(), runner, app)
+                exits.append((clock.now(), status, app.exit_reason))
+                if sitl is None:
+                    shared["vehicle.transport"] = runner.memory_link("mavlink")
+                bus = Bus(clock)
+                parts = build_parts(loaded, bus, clock, shared)
+                for service in parts.control:
+                    prepare = getattr(service, "prepare", None)
+                    if prepare is not None:
+                        await prepare()
+                app = App(loaded, parts, bus, clock)
+                app_task = tg.create_task(app.run(stop), name="demo.app")
+            # Keep the world running a little after the app ended: the simulator sees the last
+            # neutral frames and the disarm (and its own failsafes act), observed by ``on_step``.
+            tail_end = clock.now() + 1.0
+            while clock.now() < tail_end:
+                await advance(min(step_s, tail_end - clock.now()))
                 if on_step is not None:
                     on_step(clock.now(), runner, app)
-            status = app_task.result()
-            if restart_s is None or status == 0 or stop.is_set() or clock.now() >= max_sim_s:
-                break
-            # systemd's Restart=on-failure: after RestartSec a fresh process on the same vehicle
-            restart_at = clock.now() + restart_s
-            while clock.now() < restart_at:
-                await advance(min(step_s, restart_at - clock.now()))
-                if on_step is not None:
-                    on_step(clock.now(), runner, app)
-            exits.append((clock.now(), status, app.exit_reason))
-            if sitl is None:
-                shared["vehicle.transport"] = runner.memory_link("mavlink")
-            bus = Bus(clock)
-            parts = build_parts(loaded, bus, clock, shared)
-            for service in parts.control:
-                prepare = getattr(service, "prepare", None)
-                if prepare is not None:
-                    await prepare()
-            app = App(loaded, parts, bus, clock)
-            app_task = tg.create_task(app.run(stop), name="demo.app")
-        # Keep the world running a little after the app ended: the simulator sees the last
-        # neutral frames and the disarm (and its own failsafes act), observed by ``on_step``.
-        tail_end = clock.now() + 1.0
-        while clock.now() < tail_end:
-            await advance(min(step_s, tail_end - clock.now()))
-            if on_step is not None:
-                on_step(clock.now(), runner, app)
-        if sampler_task is not None:
-            sampler_task.cancel()
-        if recorder_task is not None:
-            recorder_task.cancel()  # finishes the segment on the way out (Recorder.run)
-        runner.stop()
-        await advance(runner.frame_dt)
-        await sim_task
-        if watcher is not None:
-            watcher.cancel()  # the firmware is ended on purpose next
+            if sampler_task is not None:
+                sampler_task.cancel()
+            if recorder_task is not None:
+                recorder_task.cancel()  # finishes the segment on the way out (Recorder.run)
+            runner.stop()
+            await advance(runner.frame_dt)
+            await sim_task
+            if watcher is not None:
+                watcher.cancel()  # the firmware is ended on purpose next
+        except SitlError:
+            # The firmware answers no more: end the app on virtual time alone (its stop
+            # sequence then times out instead of waiting for ACKs that never come).
+            await _wind_down(app_task, stop, clock, advance_to)
+            for task in (sampler_task, recorder_task, watcher):
+                if task is not None:
+                    task.cancel()
+            runner.stop()
+            await advance_to(clock.now() + runner.frame_dt)
+            raise
     wall_s = time.perf_counter() - wall0
     trace = sampler.trace if sampler is not None else Trace()
     summary = summarise(

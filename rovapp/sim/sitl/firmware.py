@@ -71,6 +71,11 @@ class Firmware:
         self.stopping = False
 
     @property
+    def pid(self) -> int | None:
+        """The launcher's pid, also its process group (None before :meth:`start`)."""
+        return None if self._proc is None else self._proc.pid
+
+    @property
     def returncode(self) -> int | None:
         """The exit status once the process ended, else None."""
         return None if self._proc is None else self._proc.returncode
@@ -149,6 +154,7 @@ class Firmware:
         if proc is not None:
             with contextlib.suppress(ProcessLookupError, PermissionError):
                 os.killpg(proc.pid, signal.SIGTERM)
+                os.killpg(proc.pid, signal.SIGCONT)  # a stopped (stalled) group acts on it now
             try:
                 await asyncio.wait_for(proc.wait(), grace)
             except TimeoutError:

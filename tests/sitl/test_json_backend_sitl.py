@@ -1,0 +1,119 @@
+"""The mission on the real ArduSub firmware, with rovapp's world as its JSON physics.
+
+``[sim] autopilot = "sitl"``: the firmware runs its own mixer, ALT_HOLD controllers, EKF and
+failsafes on rovapp's dynamics; ``rovapp run``'s whole app talks MAVLink to it over TCP, in
+lockstep on one virtual clock (rovapp.sim.sitl). Skipped without ``ROVAPP_SITL``.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import tomllib
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from rovapp.app import App
+from rovapp.config import LoadedConfig, parse_config
+from rovapp.demo import variants
+from rovapp.demo.lockstep import DemoResult, run_in_lockstep_loop, run_lockstep
+from rovapp.sim.runner import SimRunner
+from rovapp.sim.sitl.backend import SitlStalledError
+from rovapp.sim.sitl.firmware import FirmwareExitedError
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def sitl_config(launcher: Path, **more: Any) -> LoadedConfig:
+    """config.toml for seed 1 with the firmware as autopilot (plus dotted ``more`` keys)."""
+    data = tomllib.loads((ROOT / "config.toml").read_text(encoding="utf-8"))
+    overrides = dict(variants.start_overrides(1, data))
+    overrides |= {"sim.autopilot": "sitl", "sim.sitl.launcher": str(launcher)}
+    overrides |= {"app.log_level": "warning"} | more
+    return parse_config(variants.apply(data, overrides), str(ROOT / "config.toml"))
+
+
+def firmware_groups() -> set[int]:
+    """Process groups of this test process's children that run the firmware's launcher."""
+    me, groups = os.getpid(), set()
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            stat = (entry / "stat").read_text()
+            cmdline = (entry / "cmdline").read_bytes()
+        except OSError:
+            continue
+        fields = stat.rsplit(")", 1)[1].split()
+        if int(fields[1]) == me and b"JSON:127.0.0.1" in cmdline:
+            groups.add(int(fields[2]))
+    return groups
+
+
+def group_alive(pgid: int) -> bool:
+    try:
+        os.killpg(pgid, 0)
+    except ProcessLookupError:
+        return False
+    return True
+
+
+def run(loaded: LoadedConfig, max_sim_s: float, on_step: Any = None) -> DemoResult:
+    return run_in_lockstep_loop(run_lockstep(loaded, max_sim_s=max_sim_s, on_step=on_step))
+
+
+def test_short_mission_acquires_a_wall_follows_it_and_takes_a_corner(sitl_launcher: Path) -> None:
+    result = run(sitl_config(sitl_launcher), max_sim_s=75.0)
+    s = result.summary
+    assert s["collisions"] == 0
+    assert s["corners"]["detected"] >= 1 and s["corners"]["false"] == 0
+    assert s["wall_distance_rmse_m"] is not None and s["wall_distance_rmse_m"] < 0.05
+    # the stop sequence on the firmware: neutral, then disarmed (the firmware says so)
+    link = result.app.parts.vehicle[0]
+    said = [text for _, _, text in link.statustext]
+    assert "Disarming motors" in said
+    assert result.runner.sim.motor_pwm == (1500.0,) * 6
+    assert result.exit_status == 0 and result.exit_reason == "stop requested"
+    assert not firmware_groups()
+
+
+def test_rc_override_time_refused_then_accepted_from_boot_params(sitl_launcher: Path) -> None:
+    refuse = {"vehicle.rc_override_time_check": "refuse"}
+    result = run(sitl_config(sitl_launcher, **refuse), max_sim_s=15.0)
+    assert result.exit_status == 1
+    assert "RC_OVERRIDE_TIME" in result.exit_reason and "3" in result.exit_reason
+    params = {"sim.sitl.params": {"RC_OVERRIDE_TIME": 0.5, "SIM_BAR2_RND": 0.002}}
+    result = run(sitl_config(sitl_launcher, **refuse, **params), max_sim_s=8.0)
+    assert result.exit_status == 0, result.exit_reason
+    assert result.app.parts.output is not None and result.app.parts.output.command_frames > 0
+
+
+def test_firmware_exit_ends_the_run_with_one_error_and_nothing_left(sitl_launcher: Path) -> None:
+    killed: list[int] = []
+
+    def kill(t: float, runner: SimRunner, app: App) -> None:
+        if t >= 4.0 and not killed:
+            (pgid,) = firmware_groups()
+            killed.append(pgid)
+            os.killpg(pgid, signal.SIGKILL)
+
+    with pytest.raises(FirmwareExitedError, match="the ArduSub firmware exited"):
+        run(sitl_config(sitl_launcher), max_sim_s=30.0, on_step=kill)
+    assert killed and not group_alive(killed[0])
+
+
+def test_stalled_firmware_ends_the_run_and_is_ended(sitl_launcher: Path) -> None:
+    stopped: list[int] = []
+
+    def stall(t: float, runner: SimRunner, app: App) -> None:
+        if t >= 4.0 and not stopped:
+            (pgid,) = firmware_groups()
+            stopped.append(pgid)
+            os.killpg(pgid, signal.SIGSTOP)
+
+    loaded = sitl_config(sitl_launcher, **{"sim.sitl.stall_timeout_s": 1.0})
+    with pytest.raises(SitlStalledError, match=r"no servo frame from the firmware for 1 s"):
+        run(loaded, max_sim_s=30.0, on_step=stall)
+    assert stopped and not group_alive(stopped[0])
