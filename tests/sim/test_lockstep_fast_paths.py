@@ -23,6 +23,7 @@ from rovapp.sim.autopilot.control import (
     DEAD_ZONE,
     MAX_ANGLE,
     MAX_YAW_RATE,
+    YAW_DEAD_ZONE,
     YAW_FF,
     YAW_RELEASE_S,
     YAW_TC,
@@ -115,10 +116,10 @@ def test_ping1d_answers_are_the_plain_table() -> None:
         assert dev._values(msg_id) == table.get(msg_id), msg_id
 
 
-def _dz(v: float) -> float:
-    if abs(v) <= DEAD_ZONE:
+def _dz(v: float, dz: float = DEAD_ZONE) -> float:
+    if abs(v) <= dz:
         return 0.0
-    return math.copysign((abs(v) - DEAD_ZONE) / (1 - DEAD_ZONE), v)
+    return math.copysign((abs(v) - dz) / (1 - dz), v)
 
 
 def _clip(v: float, lim: float = 1.0) -> float:
@@ -144,7 +145,7 @@ class _PlainController(ModeController):
         return _clip(self._kp_roll * (target - est.roll) - self._kd_roll * est.p, 0.5)
 
     def _plain_yaw(self, stick: float, est: Estimate, dt: float) -> float:
-        demand = _dz(stick)
+        demand = _dz(stick, YAW_DEAD_ZONE)
         if demand != 0.0:
             self._heading_target = None
             self._since_yaw = 0.0
@@ -168,7 +169,7 @@ def test_mode_controller_update_is_the_plain_form() -> None:
     rs = np.random.default_rng(5)
     fast, plain = ModeController(), _PlainController()
     modes = [Mode.MANUAL, Mode.STABILIZE, Mode.ALT_HOLD, Mode.SURFACE]
-    special = [0.0, -0.0, DEAD_ZONE, -DEAD_ZONE, 1.0, -1.0, 0.5, 0.02, 3.0]
+    special = [0.0, -0.0, DEAD_ZONE, -DEAD_ZONE, YAW_DEAD_ZONE, 1.0, -1.0, 0.5, 0.02, 3.0]
     mode = Mode.ALT_HOLD
     for step in range(20_000):
         if rs.random() < 0.002:

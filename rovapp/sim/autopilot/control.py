@@ -17,8 +17,12 @@ __all__ = ["Axes", "Estimate", "ModeController"]
 
 #: Stick dead zone (ArduSub RC dead zone 30 µs of 400).
 DEAD_ZONE: Final = 30 / 400
-#: Full-stick yaw rate in stabilised modes (contract: ch4=1600 → 31.8 °/s in ALT_HOLD).
-MAX_YAW_RATE: Final = math.radians(127.0)
+#: Yaw stick dead zone and full-stick yaw rate in stabilised modes, fitted to ArduSub 4.7 SITL
+#: on rovapp's physics (ALT_HOLD, steady rate against ch4: 1525 → 2.5 °/s, 1535 → 5.7, 1545 →
+#: 9.5, 1560 → 16, 1580 → 23.8, 1600 → 32, 1700 → 72.4): 0.40 °/s per µs past 20 µs, though
+#: RC4_DZ reads 40 (ALT_HOLD steady-rate probes on SITL, 2026-12-21).
+YAW_DEAD_ZONE: Final = 20 / 400
+MAX_YAW_RATE: Final = math.radians(153.0)
 #: Full-stick angle target for roll (ANGLE_MAX-like).
 MAX_ANGLE: Final = math.radians(30.0)
 #: Full-stick climb rate in ALT_HOLD (PILOT_SPEED_UP = 200 cm/s at 0.25 stick gives 0.5 m/s).
@@ -149,7 +153,8 @@ class ModeController:
         # yaw
         v = sticks.yaw
         a = abs(v)
-        demand = 0.0 if a <= dz else math.copysign((a - dz) / (1 - dz), v)
+        ydz = YAW_DEAD_ZONE
+        demand = 0.0 if a <= ydz else math.copysign((a - ydz) / (1 - ydz), v)
         if demand != 0.0:
             self._heading_target = None
             self._since_yaw = 0.0
