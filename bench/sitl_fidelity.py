@@ -3,7 +3,7 @@ through the real ArduSub firmware (SITL), both flying the same :class:`Simulatio
 
 Usage::
 
-    ROVAPP_SITL=/work/shared/ardusub/run-sitl .venv/bin/python bench/sitl_fidelity.py [--json]
+    ROVAPP_SITL=../shared/ardusub/run-sitl .venv/bin/python bench/sitl_fidelity.py [--json]
     .venv/bin/python bench/sitl_fidelity.py --autopilot emulator   # the emulator column only
 
 Both runs are lockstep on a :class:`~rovapp.clock.VirtualClock` (deterministic for the
@@ -660,7 +660,7 @@ async def _main(selector: LockstepSelector, which: str, firmware: bool) -> dict[
         if not firmware:
             results["skipped"] = (
                 f"firmware column skipped: ${LAUNCHER_ENV} is not set to the ArduSub SITL "
-                f"launcher (e.g. {LAUNCHER_ENV}=/work/shared/ardusub/run-sitl)"
+                f"launcher (e.g. {LAUNCHER_ENV}=../shared/ardusub/run-sitl)"
             )
         else:
             began = time.perf_counter()

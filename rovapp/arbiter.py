@@ -158,8 +158,9 @@ class ArbiterConfig(StrictModel):
         2.5, gt=0, le=30, description="older behaviour commands are never fused"
     )
     stick_deadband: dict[Dof, float] = Field(
-        default_factory=lambda: {Dof.SWAY: 0.075, Dof.HEAVE: 0.075, Dof.YAW: 0.075},
-        description="per DOF: ArduSub's RC dead zone (30 of 400 µs); non-zero fused commands "
+        default_factory=lambda: {Dof.SWAY: 0.075, Dof.HEAVE: 0.075, Dof.YAW: 0.05},
+        description="per DOF: ArduSub's stick dead zone (30 of 400 µs; yaw 20, measured on "
+        "ArduSub 4.7 SITL, docs/simulator.md §10); non-zero fused commands "
         "of a feedback DOF are mapped past it. Surge is open loop (cruise) and left alone, so "
         "a throttled cruise activation really stops. Empty if the output stage compensates",
     )
