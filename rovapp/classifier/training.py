@@ -6,7 +6,10 @@ h_p = [φ̄_p1 x̃_p, …, φ̄_pM x̃_p] (Eq. 9). But the SC/KM switch points d
 i.e. on Q itself (notes §1.9). The recipe used here:
 
 1. Solve Q₀ with the Nie–Tan weights φ = (f + f̄)/Σ(f + f̄), which need no switch points.
-2. ``n_refits`` times: compute the SC (or KM) weights of the current Q, re-solve.
+2. ``n_refits`` times: compute the SC (or KM) weights of the current Q, re-solve. With an
+   automatic ridge strength each of these solves picks its own by leave-one-out error: a
+   strength picked on the Nie–Tan H can be far too weak for the SC H (measured: with α = 1e-8
+   from the NT solve, Q₀'s training MSE under SC was 150–960 on the 5-input sonar set).
 3. Keep the iterate whose training MSE *under the inference reducer* is lowest (Q₀ included).
 
 The refit loop is not guaranteed to converge (switch sets can oscillate), which is why it keeps
@@ -30,6 +33,8 @@ __all__ = [
     "FitResult",
     "design_matrix",
     "fit_consequents",
+    "initial_design",
+    "loo_ridge",
     "predict_outputs",
     "select_ridge_alpha",
     "solve_least_squares",
@@ -74,11 +79,45 @@ def solve_least_squares(H: Array, T: Array, alpha: float) -> Array:
 RIDGE_GRID = tuple(10.0**k for k in range(-8, 2))
 
 
-def select_ridge_alpha(H: Array, T: Array, grid: Sequence[float] = RIDGE_GRID) -> float:
-    """Ridge strength with the lowest leave-one-out squared error (PRESS), from one SVD.
+def loo_ridge(H: Array, T: Array, grid: Sequence[float] = RIDGE_GRID) -> tuple[float, float]:
+    """Ridge strength of lowest leave-one-out squared error (PRESS) on a grid, and that error.
 
     For ridge regression the LOO residual of row i is r_i / (1 − h_ii), with h_ii the diagonal
     of the hat matrix U diag(s²/(s² + α)) Uᵀ, so every α on the grid costs O(P·K), not a refit.
+    α = 0 (the pseudo-inverse) is allowed: directions with s = 0 then get no weight.
+
+    Args:
+        H: design matrix, (P, K).
+        T: targets, (P, C).
+        grid: candidate strengths (≥ 0).
+
+    Returns:
+        ``(alpha, mean LOO squared error)`` of the best α of the grid.
+    """
+    try:
+        U, s, _ = np.linalg.svd(H, full_matrices=False)
+    except np.linalg.LinAlgError:
+        # LAPACK's divide-and-conquer SVD (gesdd) can fail to converge on nearly rank-deficient
+        # matrices (seen on the digits set); the QR-iteration driver is slower but robust.
+        U, s, _ = scipy.linalg.svd(H, full_matrices=False, lapack_driver="gesvd")
+    ut = U.T @ T
+    u2 = U * U
+    s2 = s * s
+    best, best_err = float(grid[0]), np.inf
+    for alpha in grid:
+        denom = s2 + alpha
+        shrink = np.divide(s2, denom, out=np.zeros_like(s2), where=denom > 0)
+        resid = T - U @ (shrink[:, None] * ut)
+        # Rows with leverage ~1 (P ≤ K) have no LOO information; keep them finite.
+        lever = np.minimum(u2 @ shrink, 1.0 - 1e-12)
+        err = float(np.mean((resid / (1.0 - lever)[:, None]) ** 2))
+        if err < best_err:
+            best, best_err = float(alpha), err
+    return best, best_err
+
+
+def select_ridge_alpha(H: Array, T: Array, grid: Sequence[float] = RIDGE_GRID) -> float:
+    """Ridge strength with the lowest leave-one-out squared error (see :func:`loo_ridge`).
 
     Args:
         H: design matrix, (P, K).
@@ -88,19 +127,7 @@ def select_ridge_alpha(H: Array, T: Array, grid: Sequence[float] = RIDGE_GRID) -
     Returns:
         The best α of the grid.
     """
-    U, s, _ = np.linalg.svd(H, full_matrices=False)
-    ut = U.T @ T
-    u2 = U * U
-    best, best_err = float(grid[0]), np.inf
-    for alpha in grid:
-        shrink = s * s / (s * s + alpha)
-        resid = T - U @ (shrink[:, None] * ut)
-        # Rows with leverage ~1 (P ≤ K) have no LOO information; keep them finite.
-        lever = np.minimum(u2 @ shrink, 1.0 - 1e-12)
-        err = float(np.mean((resid / (1.0 - lever)[:, None]) ** 2))
-        if err < best_err:
-            best, best_err = float(alpha), err
-    return best
+    return loo_ridge(H, T, grid)[0]
 
 
 class FitResult(NamedTuple):
@@ -108,7 +135,7 @@ class FitResult(NamedTuple):
 
     consequents: Array  # (C, M, D)
     history: list[float]  # training MSE of every iterate, Q₀ first
-    alpha: float  # ridge strength used (0 = pseudo-inverse)
+    alpha: float  # ridge strength of the first solve (0 = pseudo-inverse)
 
 
 def design_matrix(phi: Array, xt: Array) -> Array:
@@ -124,6 +151,17 @@ def _nt_phi(firings: Firings, plane_weights: Array) -> Array:
         s = fl + fu
         phi += weight * s / s.sum(axis=1, keepdims=True)
     return phi
+
+
+def initial_design(xt: Array, firings: Firings, plane_weights: Array, reducer: str) -> Array:
+    """H of the first solve (step 1): type-1 weights for ``"type1"``, Nie–Tan weights else."""
+    if reducer == "type1":
+        phi = np.zeros_like(firings[0][1])
+        for weight, (_, fu) in zip(plane_weights, firings, strict=True):
+            phi += weight * fu / fu.sum(axis=1, keepdims=True)
+    else:
+        phi = _nt_phi(firings, plane_weights)
+    return design_matrix(phi, xt)
 
 
 def predict_outputs(
@@ -179,21 +217,17 @@ def fit_consequents(
         n_refits: refits with the reducer's own switch points (ignored for the closed-form
             reducers, whose H does not depend on the consequents).
         alpha: ridge strength (0 = pseudo-inverse; None = chosen by leave-one-out error on
-            the first design matrix, then kept for the refits).
+            every design matrix solved: the first one and each refit's, per output).
 
     Returns:
-        The consequents (C, M, D), the training MSE of every iterate (Q₀ first) and α.
+        The consequents (C, M, D), the training MSE of every iterate (Q₀ first) and the α of
+        the first solve.
     """
-    p, d = xt.shape
+    d = xt.shape[1]
     m = firings[0][0].shape[1]
     c = T.shape[1]
-    if reducer == "type1":
-        phi = np.zeros((p, m))
-        for weight, (_, fu) in zip(plane_weights, firings, strict=True):
-            phi += weight * fu / fu.sum(axis=1, keepdims=True)
-    else:
-        phi = _nt_phi(firings, plane_weights)
-    h0 = design_matrix(phi, xt)
+    h0 = initial_design(xt, firings, plane_weights, reducer)
+    reselect = alpha is None
     if alpha is None:
         alpha = select_ridge_alpha(h0, T)
     q = solve_least_squares(h0, T, alpha).T.reshape(c, m, d)
@@ -205,12 +239,14 @@ def fit_consequents(
     best_q, best = q, history[0]
     for _ in range(n_refits):
         # Each output has its own switch points, hence its own H.
+        hs = [design_matrix(phis[k], xt) for k in range(c)]
+        alphas = [
+            select_ridge_alpha(h, T[:, k : k + 1]) if reselect else alpha for k, h in enumerate(hs)
+        ]
         q = np.stack(
             [
-                solve_least_squares(design_matrix(phis[k], xt), T[:, k : k + 1], alpha)[
-                    :, 0
-                ].reshape(m, d)
-                for k in range(c)
+                solve_least_squares(h, T[:, k : k + 1], a)[:, 0].reshape(m, d)
+                for k, (h, a) in enumerate(zip(hs, alphas, strict=True))
             ]
         )
         pred, phis = _evaluate(q, xt, firings, plane_weights, reducer)
