@@ -7,7 +7,7 @@ model, so the estimator and a model loaded from file predict identically.
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, ClassVar, Self
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -18,11 +18,53 @@ from sklearn.utils.validation import check_is_fitted, validate_data
 
 from rovapp.classifier.models import ELMModel, TSKModel
 
-__all__ = ["BaseClassifier", "encode_targets", "random_centres"]
+__all__ = [
+    "CONJUNCTIONS",
+    "RECIPES",
+    "BaseClassifier",
+    "check_conjunction",
+    "conjunction_scale",
+    "encode_targets",
+    "random_centres",
+]
 
 Array = NDArray[np.float64]
 
 _SOLVERS = ("pinv", "ridge", "auto")
+
+#: Named parameter sets: ``"default"`` (the constructor defaults, measured to work on real data
+#: of any dimension) and ``"paper"`` (each class's ``PAPER_PARAMS``: pseudo-inverse, product
+#: t-norm, the settings of the shipped contour model).
+RECIPES = ("default", "paper")
+
+#: How a rule combines its N membership grades: ``"product"`` (the paper's product t-norm) or
+#: ``"mean"`` (the geometric mean of the grades, i.e. the per-dimension mean of log grades).
+CONJUNCTIONS = ("mean", "product")
+
+
+def check_conjunction(conjunction: object) -> str:
+    """``conjunction`` if it is one of :data:`CONJUNCTIONS`, else ValueError."""
+    if conjunction not in CONJUNCTIONS:
+        raise ValueError(f"conjunction must be one of {CONJUNCTIONS}, got {conjunction!r}")
+    return str(conjunction)
+
+
+def conjunction_scale(conjunction: object, n_features: int) -> tuple[float, int]:
+    """Width multiplier and effective input count of a conjunction over ``n_features`` inputs.
+
+    The geometric mean of N Gaussian grades of width σ is the product of N grades of width
+    σ·sqrt(N): the log firing −½ Σ_d (x_d − m_d)²/σ_d², divided by N. So ``"mean"`` is run as
+    ``"product"`` with widths × sqrt(N), and model files and inference are the same for both.
+    Its log firings are an average, O(1) whatever N, and it counts as one input (N_eff = 1) for
+    the width uncertainty σ2 = σ1·sqrt(1 + κ/N_eff).
+
+    Returns:
+        ``(width multiplier, N_eff)``: ``(sqrt(N), 1)`` for ``"mean"``, ``(1, N)`` for
+        ``"product"``.
+    """
+    if check_conjunction(conjunction) == "mean":
+        return float(np.sqrt(n_features)), 1
+    return 1.0, n_features
 
 
 def encode_targets(y_index: NDArray[np.intp], n_classes: int) -> Array:
@@ -45,7 +87,26 @@ def random_centres(Z: Array, n_rules: int, rng: np.random.RandomState) -> Array:
 class BaseClassifier(ClassifierMixin, BaseEstimator):  # type: ignore[misc]
     """Common fit/predict plumbing; not used directly."""
 
+    #: Parameters that turn the defaults into the paper's recipe (see :data:`RECIPES`).
+    PAPER_PARAMS: ClassVar[dict[str, Any]] = {}
+
     model_: TSKModel | ELMModel
+
+    @classmethod
+    def recipe(cls, name: str = "default", **params: Any) -> Self:
+        """An estimator with the parameters of a named recipe, overridden by ``params``.
+
+        ``cls.recipe("paper", random_state=0)`` is ``cls(**cls.PAPER_PARAMS, random_state=0)``;
+        ``cls.recipe("default", ...)`` is ``cls(...)``. The result is an ordinary estimator:
+        ``get_params`` shows every value, so clones and model files record the recipe.
+
+        Raises:
+            ValueError: unknown recipe name.
+        """
+        if name not in RECIPES:
+            raise ValueError(f"recipe must be one of {RECIPES}, got {name!r}")
+        base = dict(cls.PAPER_PARAMS) if name == "paper" else {}
+        return cls(**(base | params))
 
     def _fit_model(
         self,

@@ -19,12 +19,18 @@ training data.
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import Any, ClassVar
 
 import numpy as np
 from numpy.typing import NDArray
 from scipy.optimize import differential_evolution
 
-from rovapp.classifier.base import BaseClassifier, random_centres
+from rovapp.classifier.base import (
+    BaseClassifier,
+    check_conjunction,
+    conjunction_scale,
+    random_centres,
+)
 from rovapp.classifier.felm import firings_of
 from rovapp.classifier.models import TSKModel
 from rovapp.classifier.training import fit_consequents, predict_outputs
@@ -51,8 +57,10 @@ class EGT2FELMClassifier(BaseClassifier):
     Args:
         n_rules: number of rules M.
         n_planes: number of α-planes K.
+        conjunction: ``"mean"`` (geometric mean of the grades: widths × sqrt(N), N_eff = 1) or
+            ``"product"`` (the paper's product t-norm); see :class:`FIT2FELMClassifier`.
         bias: consequents with a constant term.
-        solver: ``"pinv"``, ``"ridge"`` or ``"auto"`` (see :class:`FIT2FELMClassifier`).
+        solver: ``"auto"``, ``"pinv"`` or ``"ridge"`` (see :class:`FIT2FELMClassifier`).
         alpha: ridge strength for ``solver="ridge"``.
         maxiter: differential-evolution generations.
         popsize: population size multiplier (scipy's ``popsize``: popsize × dimensions).
@@ -64,12 +72,15 @@ class EGT2FELMClassifier(BaseClassifier):
         random_state: seed or RandomState (initial population, holdout split).
     """
 
+    PAPER_PARAMS: ClassVar[dict[str, Any]] = {"conjunction": "product", "solver": "pinv"}
+
     def __init__(
         self,
         n_rules: int = 6,
         n_planes: int = 3,
+        conjunction: str = "mean",
         bias: bool = True,
-        solver: str = "pinv",
+        solver: str = "auto",
         alpha: float = 1e-6,
         maxiter: int = 10,
         popsize: int = 1,
@@ -80,6 +91,7 @@ class EGT2FELMClassifier(BaseClassifier):
     ) -> None:
         self.n_rules = n_rules
         self.n_planes = n_planes
+        self.conjunction = conjunction
         self.bias = bias
         self.solver = solver
         self.alpha = alpha
@@ -97,6 +109,7 @@ class EGT2FELMClassifier(BaseClassifier):
             raise ValueError("maxiter and popsize must be >= 1")
         if not 0.0 < float(self.holdout) < 1.0:
             raise ValueError(f"holdout must be in (0, 1), got {self.holdout}")
+        check_conjunction(self.conjunction)
 
     def _fit_model(
         self,
@@ -109,6 +122,7 @@ class EGT2FELMClassifier(BaseClassifier):
         self._check_params()
         ridge = self._ridge()
         m, n = int(self.n_rules), Z.shape[1]
+        scale, n_eff = conjunction_scale(self.conjunction, n)
         alphas = _planes(int(self.n_planes))
         weights = alphas / alphas.sum()
         xt_all = np.column_stack([np.ones(Z.shape[0]), Z]) if self.bias else Z
@@ -128,9 +142,9 @@ class EGT2FELMClassifier(BaseClassifier):
 
         def unpack(v: Array) -> tuple[Array, Array, Array]:
             means = v[: m * n].reshape(m, n)
-            sigma_c = np.repeat(np.exp(v[m * n : m * n + m])[:, None], n, axis=1)
+            sigma_c = scale * np.repeat(np.exp(v[m * n : m * n + m])[:, None], n, axis=1)
             kappa = float(v[-1])
-            lo, up = _plane_widths(sigma_c, np.array(kappa / (kappa + 2.0 * n)), alphas)
+            lo, up = _plane_widths(sigma_c, np.array(kappa / (kappa + 2.0 * n_eff)), alphas)
             return means, lo, up
 
         def fitness(v: Array) -> float:

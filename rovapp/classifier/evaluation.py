@@ -5,17 +5,26 @@ from __future__ import annotations
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 from sklearn.base import BaseEstimator, clone
 from sklearn.model_selection import StratifiedKFold
 
+from rovapp.classifier.base import RECIPES
 from rovapp.classifier.egt2 import EGT2FELMClassifier
 from rovapp.classifier.elm import ELMClassifier
 from rovapp.classifier.felm import FELMClassifier, FIT2FELMClassifier, IT2FELMKMClassifier
 
-__all__ = ["MODEL_NAMES", "CVResult", "Row", "cross_validate_models", "make_estimator"]
+__all__ = [
+    "MODEL_NAMES",
+    "RECIPES",
+    "CVResult",
+    "Row",
+    "cross_validate_models",
+    "make_estimator",
+]
 
 #: CLI names of the paper's five models, in Table II order.
 MODEL_NAMES = ("egt2felm", "it2felm-km", "fit2felm", "felm", "elm")
@@ -27,30 +36,39 @@ def make_estimator(
     rules: int | None = None,
     random_state: int = 0,
     callback: Callable[[int, float], None] | None = None,
+    recipe: str = "default",
 ) -> BaseEstimator:
     """A fresh estimator for a CLI model name.
 
     Args:
         name: one of :data:`MODEL_NAMES`.
         rules: number of rules of the fuzzy models (default 6, the paper's); for ``elm`` the
-            number of hidden neurons is ``rules`` when given.
+            number of hidden neurons is ``rules`` when given (else the recipe's: 200 by
+            default, 40 for the paper).
         random_state: seed.
         callback: progress callback for EGT2-FELM's generations.
+        recipe: ``"default"`` or ``"paper"`` (:data:`rovapp.classifier.base.RECIPES`).
 
     Raises:
-        ValueError: unknown name.
+        ValueError: unknown name or recipe.
     """
-    m = 6 if rules is None else int(rules)
+    if recipe not in RECIPES:
+        raise ValueError(f"unknown recipe {recipe!r}; expected one of {', '.join(RECIPES)}")
+    size: dict[str, Any] = {}
     if name == "elm":
-        return ELMClassifier(n_hidden=40 if rules is None else m, random_state=random_state)
+        size = {} if rules is None else {"n_hidden": int(rules)}
+        return ELMClassifier.recipe(recipe, **size, random_state=random_state)
+    size = {"n_rules": 6 if rules is None else int(rules)}
     if name == "felm":
-        return FELMClassifier(n_rules=m, random_state=random_state)
+        return FELMClassifier.recipe(recipe, **size, random_state=random_state)
     if name == "fit2felm":
-        return FIT2FELMClassifier(n_rules=m, random_state=random_state)
+        return FIT2FELMClassifier.recipe(recipe, **size, random_state=random_state)
     if name == "it2felm-km":
-        return IT2FELMKMClassifier(n_rules=m, random_state=random_state)
+        return IT2FELMKMClassifier.recipe(recipe, **size, random_state=random_state)
     if name == "egt2felm":
-        return EGT2FELMClassifier(n_rules=m, callback=callback, random_state=random_state)
+        return EGT2FELMClassifier.recipe(
+            recipe, **size, callback=callback, random_state=random_state
+        )
     raise ValueError(f"unknown model {name!r}; expected one of {', '.join(MODEL_NAMES)}")
 
 

@@ -152,7 +152,7 @@ def test_loo_alpha_matches_brute_force_leave_one_out() -> None:
 def test_auto_solver_records_its_alpha(sonar: tuple[np.ndarray, np.ndarray]) -> None:
     est = FIT2FELMClassifier(solver="auto", random_state=0).fit(*sonar)
     assert est.alpha_ in RIDGE_GRID
-    assert FIT2FELMClassifier(random_state=0).fit(*sonar).alpha_ == 0.0
+    assert FIT2FELMClassifier.recipe("paper", random_state=0).fit(*sonar).alpha_ == 0.0
 
 
 def test_design_matrix_layout() -> None:
