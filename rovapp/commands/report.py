@@ -1,4 +1,8 @@
-"""``rovapp report table2``: 5-fold CV of the paper's five models, as a Table-II-style table."""
+"""``rovapp report table2``: 5-fold CV of the paper's five models, as a Table-II-style table.
+
+``--recipe`` chooses the hyperparameters of every model (``default`` or ``paper``), and the
+report names it: in the header line of the text table and in every JSON row.
+"""
 
 from __future__ import annotations
 
@@ -34,6 +38,13 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
     t2.add_argument("--folds", type=int, default=5, metavar="K", help="number of folds (default 5)")
     t2.add_argument("--rules", type=int, default=None, metavar="M", help="fuzzy rules (default 6)")
     t2.add_argument("--seed", type=int, default=0, metavar="N", help="fold and model seed")
+    t2.add_argument(
+        "--recipe",
+        choices=("default", "paper"),
+        default="default",
+        help="hyperparameters of every model: the estimators' defaults, or the paper's "
+        "(pseudo-inverse, product t-norm, 40-neuron ELM). Default: default",
+    )
     t2.add_argument("--json", action="store_true", help="print the rows as a JSON list instead")
     t2.add_argument(
         "--plot",
@@ -86,7 +97,8 @@ def run(args: argparse.Namespace) -> int:
     if min(counts) < args.folds:
         raise UsageError(f"{args.data}: too few records of one class for {args.folds} folds")
     estimators = [
-        (n, make_estimator(n, rules=args.rules, random_state=args.seed)) for n in MODEL_NAMES
+        (n, make_estimator(n, rules=args.rules, random_state=args.seed, recipe=args.recipe))
+        for n in MODEL_NAMES
     ]
     bar = ProgressBar(len(estimators) * args.folds, label="table2")
     step = [0]
@@ -102,11 +114,11 @@ def run(args: argparse.Namespace) -> int:
     bar.update(step[0], "done")
     bar.close()
     if args.json:
-        print(json.dumps([r.as_dict() for r in result.rows], indent=2))
+        print(json.dumps([r.as_dict() | {"recipe": args.recipe} for r in result.rows], indent=2))
     else:
         print(
             f"{args.data}: {data.n_samples} records ({counts[0]} wall, {counts[1]} corner), "
-            f"{args.folds}-fold stratified CV, seed {args.seed}"
+            f"{args.folds}-fold stratified CV, seed {args.seed}, recipe {args.recipe}"
         )
         print(format_table(result.rows))
     if plot_dir is not None:

@@ -75,6 +75,13 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
         help="number of fuzzy rules (default 6); for elm, hidden neurons (default 40)",
     )
     parser.add_argument("--seed", type=int, default=0, metavar="N", help="random seed (default 0)")
+    parser.add_argument(
+        "--recipe",
+        choices=("default", "paper"),
+        default="default",
+        help="hyperparameters: the estimators' defaults, or the paper's (pseudo-inverse, "
+        "product t-norm; the shipped contour model's). Default: default",
+    )
     parser.add_argument("--out", required=True, metavar="MODEL", help="model file to write (JSON)")
     parser.set_defaults(handler=run)
 
@@ -99,6 +106,7 @@ def run(args: argparse.Namespace) -> int:
         args.model,
         rules=args.rules,
         random_state=args.seed,
+        recipe=args.recipe,
         callback=lambda gen, best: bar.update(gen, f"generation {gen}, fitness {best:.4f}"),
     )
     # Small dense problems: one BLAS thread avoids contention, and is faster here.
@@ -117,6 +125,7 @@ def run(args: argparse.Namespace) -> int:
         angles_deg=data.angles_deg,
         training={
             "model": args.model,
+            "recipe": args.recipe,
             "params": params,
             "n_samples": data.n_samples,
             "class_counts": [int((data.y == c).sum()) for c in (0, 1)],

@@ -130,7 +130,9 @@ def test_report_table2_json_and_plots(
             "test_acc",
             "test_acc_std",
             "predict_us",
+            "recipe",
         }
+        assert r["recipe"] == "default"
         assert 0.5 < r["test_acc"] <= 1.0
     # SC and KM reach the same fixed point: same accuracy on the same folds.
     assert rows[1]["test_acc"] == rows[2]["test_acc"]
@@ -143,6 +145,30 @@ def test_report_table2_text(csv_file: Path, capsys: pytest.CaptureFixture[str]) 
     assert _run(["report", "table2", "--data", str(csv_file), "--folds", "2", "--rules", "3"]) == 0
     text = capsys.readouterr().out
     assert "FIT2-FELM" in text and "EGT2-FELM" in text and "±" in text
+
+
+@pytest.mark.parametrize("recipe", ["default", "paper"])
+def test_report_table2_names_its_recipe(
+    csv_file: Path, capsys: pytest.CaptureFixture[str], recipe: str
+) -> None:
+    argv = ["report", "table2", "--data", str(csv_file), "--folds", "2", "--rules", "3"]
+    assert _run([*argv, "--recipe", recipe]) == 0
+    assert f"recipe {recipe}" in capsys.readouterr().out.splitlines()[0]
+    assert _run([*argv, "--recipe", recipe, "--json"]) == 0
+    assert {r["recipe"] for r in json.loads(capsys.readouterr().out)} == {recipe}
+
+
+def test_train_paper_recipe_reproduces_the_shipped_contour_model(tmp_path: Path) -> None:
+    # README's command for rovapp/data/contour-fit2felm.json: the file must stay reproducible.
+    root = Path(__file__).resolve().parents[2]
+    out = tmp_path / "contour.json"
+    argv = ["train", "--data", str(root / "data" / "sonar_788.csv"), "--model", "fit2felm"]
+    assert _run([*argv, "--rules", "6", "--seed", "0", "--recipe", "paper", "--out", str(out)]) == 0
+    shipped = json.loads((root / "rovapp" / "data" / "contour-fit2felm.json").read_text())
+    fresh = json.loads(out.read_text())
+    assert fresh["params"] == shipped["params"]
+    assert fresh["training"]["recipe"] == "paper"
+    assert fresh["training"]["params"]["solver"] == shipped["training"]["params"]["solver"]
 
 
 def test_report_usage_errors(tmp_path: Path, csv_file: Path) -> None:
