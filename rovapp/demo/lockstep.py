@@ -284,30 +284,21 @@ async def run_lockstep(
     if start is not None and loaded.root.app.start != start:
         app_cfg = loaded.root.app.model_copy(update={"start": start})
         loaded = dataclasses.replace(loaded, root=loaded.root.model_copy(update={"app": app_cfg}))
+    options: dict[str, Any] = {
+        "max_sim_s": max_sim_s,
+        "step_s": step_s,
+        "on_step": on_step,
+        "stop": stop,
+        "keep_trace": keep_trace,
+        "services": services,
+        "restart_s": restart_s,
+    }
     if loaded.root.sim.autopilot == "sitl":
         try:
-            return await _run_sitl(
-                loaded,
-                max_sim_s=max_sim_s,
-                step_s=step_s,
-                on_step=on_step,
-                stop=stop,
-                keep_trace=keep_trace,
-                services=services,
-                restart_s=restart_s,
-            )
+            return await _run_sitl(loaded, **options)
         except* SitlError as group:  # one clear error, not a group of one
             raise group.exceptions[0] from None
-    return await _run(
-        loaded,
-        max_sim_s=max_sim_s,
-        step_s=step_s,
-        on_step=on_step,
-        stop=stop,
-        keep_trace=keep_trace,
-        services=services,
-        restart_s=restart_s,
-    )
+    return await _run(loaded, **options)
 
 
 async def _run(

@@ -19,7 +19,7 @@ from typing import IO, Any, Self
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
-from rovapp.sim.sitl.instances import SitlError, SitlPorts, free_instance, sitl_ports
+from rovapp.sim.sitl.instances import SitlError, SitlPorts, free_instance, log_tail, sitl_ports
 from rovapp.sim.sitl.instances import end_group as _end_group
 from rovapp.sim.sitl.instances import instance_free as _instance_free
 from rovapp.sim.sitl.instances import lock_instance as _lock_instance
@@ -209,13 +209,7 @@ class SitlProcess:
 
     def log_tail(self, lines: int = 40) -> str:
         """The last ``lines`` lines of the launcher's and firmware's output."""
-        if self._workdir is None:
-            return ""
-        try:
-            text = (self._workdir / "sitl.log").read_text(errors="replace")
-        except OSError:
-            return ""
-        return "\n".join(text.splitlines()[-lines:])
+        return log_tail(self._workdir, lines)
 
     # -- lifecycle
 

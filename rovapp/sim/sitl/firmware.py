@@ -19,7 +19,7 @@ import weakref
 from pathlib import Path
 from typing import Any
 
-from rovapp.sim.sitl.instances import SitlError, end_group, pdeathsig_prefix
+from rovapp.sim.sitl.instances import SitlError, end_group, log_tail, pdeathsig_prefix
 
 __all__ = ["Firmware", "FirmwareExitedError"]
 
@@ -172,10 +172,4 @@ class Firmware:
 
     def log_tail(self, lines: int = 15) -> str:
         """The last ``lines`` lines of the firmware's output (empty once stopped)."""
-        if self._workdir is None:
-            return ""
-        try:
-            text = (self._workdir / "sitl.log").read_text(errors="replace")
-        except OSError:
-            return ""
-        return "\n".join(text.splitlines()[-lines:])
+        return log_tail(self._workdir, lines)

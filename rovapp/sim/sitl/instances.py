@@ -35,6 +35,7 @@ __all__ = [
     "instance_free",
     "json_port",
     "lock_instance",
+    "log_tail",
     "pdeathsig_prefix",
     "sitl_ports",
 ]
@@ -115,6 +116,17 @@ def free_instance(first: int = 0, count: int = 40) -> int:
         if instance_free(instance):
             return instance
     raise SitlError(f"no free SITL instance in {first}..{first + count - 1}")
+
+
+def log_tail(workdir: Path | None, lines: int) -> str:
+    """The last ``lines`` lines of ``workdir/sitl.log`` (the launcher's and firmware's output)."""
+    if workdir is None:
+        return ""
+    try:
+        text = (workdir / "sitl.log").read_text(errors="replace")
+    except OSError:
+        return ""
+    return "\n".join(text.splitlines()[-lines:])
 
 
 def end_group(pgid: int, proc: subprocess.Popen[bytes] | None, grace: float) -> None:
