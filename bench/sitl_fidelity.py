@@ -508,8 +508,9 @@ async def scenario(rig: Rig) -> dict[str, Any]:
         out["hold_drift_mm"] = (depths[-1] - depths[0]) * 1000.0
         out["hold_p2p_mm"] = (max(depths) - min(depths)) * 1000.0
         out["hold_pwm"] = _mean([(s[7][4] + s[7][5]) / 2.0 for s in hold])
-        # yaw steps in ALT_HOLD
-        for pwm in (1600, 1700):
+        # yaw steps in ALT_HOLD; the small ones show where the stick's dead zone ends (the
+        # arbiter's yaw stick_deadband must match it, docs/navigation.md)
+        for pwm in (1530, 1545, 1560, 1600, 1700):
             await yaw_step(rig, pwm, out, f"ah_yaw{pwm}")
             await goto_depth(rig, settle=2.0)
         # climb and descent in ALT_HOLD
@@ -580,6 +581,9 @@ ROWS: Final[list[tuple[str, str, str, float]]] = [
     ("st_yaw1700_rise", "STABILIZE yaw rise time 10–90 %, ch4 1700", "s", 1.0),
     ("st_yaw1700_overshoot", "STABILIZE heading overshoot after release, 1700", "°", 1.0),
     ("st_yaw1700_final", "STABILIZE heading 4 s after release − at release, 1700", "°", 1.0),
+    ("ah_yaw1530_rate", "ALT_HOLD yaw rate, ch4 1530", "°/s", 1.0),
+    ("ah_yaw1545_rate", "ALT_HOLD yaw rate, ch4 1545", "°/s", 1.0),
+    ("ah_yaw1560_rate", "ALT_HOLD yaw rate, ch4 1560", "°/s", 1.0),
     ("ah_yaw1600_rate", "ALT_HOLD yaw rate, ch4 1600", "°/s", 1.0),
     ("ah_yaw1600_rise", "ALT_HOLD yaw rise time 10–90 %, ch4 1600", "s", 1.0),
     ("ah_yaw1600_overshoot", "ALT_HOLD heading overshoot after release, 1600", "°", 1.0),

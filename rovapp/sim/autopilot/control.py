@@ -17,12 +17,13 @@ __all__ = ["Axes", "Estimate", "ModeController"]
 
 #: Stick dead zone (ArduSub RC dead zone 30 µs of 400).
 DEAD_ZONE: Final = 30 / 400
-#: Yaw stick dead zone and full-stick yaw rate in stabilised modes, fitted to ArduSub 4.7 SITL
-#: on rovapp's physics (ALT_HOLD, steady rate against ch4: 1525 → 2.5 °/s, 1535 → 5.7, 1545 →
-#: 9.5, 1560 → 16, 1580 → 23.8, 1600 → 32, 1700 → 72.4): 0.40 °/s per µs past 20 µs, though
-#: RC4_DZ reads 40 (ALT_HOLD steady-rate probes on SITL, 2026-12-21).
+#: Yaw stick dead zone and full-stick yaw-rate target in stabilised modes, fitted to ArduSub
+#: 4.7 SITL on rovapp's physics (ALT_HOLD, steady rate against ch4: 1525 → 2.5 °/s, 1535 → 5.7,
+#: 1545 → 9.5, 1560 → 16, 1580 → 23.8, 1600 → 32, 1700 → 72.4): 0.40 °/s per µs past 20 µs,
+#: though RC4_DZ reads 40 (ALT_HOLD steady-rate probes on SITL, 2026-12-21). The loop below
+#: settles 1.29× above its target (YAW_FF), so a 119 °/s target gives the firmware's 153 °/s.
 YAW_DEAD_ZONE: Final = 20 / 400
-MAX_YAW_RATE: Final = math.radians(153.0)
+MAX_YAW_RATE: Final = math.radians(119.0)
 #: Full-stick angle target for roll (ANGLE_MAX-like).
 MAX_ANGLE: Final = math.radians(30.0)
 #: Full-stick climb rate in ALT_HOLD (PILOT_SPEED_UP = 200 cm/s at 0.25 stick gives 0.5 m/s).
