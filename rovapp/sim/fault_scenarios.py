@@ -195,7 +195,12 @@ def _check(
         return t, False, "no neutral in time"
     # A hold that ends in an abort (hold_timeout) hands over to the mission's surfacing.
     latched_at = min((e.stamp for e in events if e.active and e.reaction in _LATCHES), default=end)
-    held = [s for s in samples if onset + t <= s.t < min(end, latched_at, sc.run_s) - STEP_S]
+    # Neutral from the later of the first neutral frame and the supervisor's reaction: a
+    # frame that happens to be neutral before the fault is detected is not the reaction.
+    reacted = min((e.stamp for e in events if e.active and e.fault == sc.fault), default=onset)
+    settle = _first(samples, reacted, _neutral)
+    start = max(onset + t, reacted + (settle or 0.0))
+    held = [s for s in samples if start <= s.t < min(end, latched_at, sc.run_s) - STEP_S]
     if not all(_neutral(s) for s in held):
         return t, False, "not neutral for the whole fault"
     if sc.expect == "hold_resume":
@@ -253,9 +258,12 @@ _REACT = 0.5  # [safety.reactions.*] max_reaction_s
 _LOST = 10.0  # [safety] sensor_lost_s
 # [safety.thrusters]: the roll builds in about 1 s, then roll_hold_s; + ATTITUDE period.
 _ROLL_BOUND = 1.0 + 2.0 + 0.1 + _REACT
-# A dead horizontal shows only in turns: the mission's next turn (corner or scan) plus
-# yaw_samples turn samples at the SERVO_OUTPUT_RAW rate (5 Hz).
-_TURN_BOUND = 30.0
+# A dead horizontal shows only in turns: the mission's next turns (corners or scan) plus
+# yaw_samples turn samples at the SERVO_OUTPUT_RAW rate (5 Hz). Since the emulator's yaw loop
+# integrates as ArduSub's does (it makes up most of the lost authority) and the wall failsafe
+# pauses the drifting vehicle at corners, few turns qualify: detection took up to ~150 s in
+# the 2026-12-21 runs, where it took one corner before (a gap, see docs/failsafes.md).
+_TURN_BOUND = 170.0
 # The wall scenario runs the shipped policy (config.toml's [safety] is SafetyConfig's defaults):
 _WALL_M = SafetyConfig().min_wall_distance_m  # its onset
 _WALL_HOLD = SafetyConfig().wall_hold_s
@@ -393,8 +401,8 @@ SCENARIOS: tuple[Scenario, ...] = (
             run_s=ONSET_S + run,
         )
         for n, where, bound, run in (
-            (1, "horizontal, front starboard", _TURN_BOUND, 60.0),
-            (3, "horizontal, rear starboard", _TURN_BOUND, 60.0),
+            (1, "horizontal, front starboard", _TURN_BOUND, 200.0),
+            (3, "horizontal, rear starboard", _TURN_BOUND, 200.0),
             (5, "vertical, starboard", _ROLL_BOUND, 10.0),
             (6, "vertical, port", _ROLL_BOUND, 10.0),
         )

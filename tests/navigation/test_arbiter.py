@@ -151,9 +151,9 @@ def test_fusion_clips_at_both_signs_on_every_dof(
 
 
 def test_dead_band_is_skipped_past_but_zero_stays_zero() -> None:
-    arbiter = Arbiter()  # default: 0.075 on sway, heave and yaw, none on surge
+    arbiter = Arbiter()  # default: 0.075 on sway and heave, 0.05 on yaw, none on surge
     fused = arbiter.fuse(0.0, [cmd(0.0, "h", yaw=0.01, heave=-0.5), cmd(0.0, "c", surge=0.05)], {})
-    assert fused.yaw == pytest.approx(0.075 + 0.925 * 0.01)
+    assert fused.yaw == pytest.approx(0.05 + 0.95 * 0.01)
     assert fused.heave == pytest.approx(-(0.075 + 0.925 * 0.5))
     assert fused.surge == pytest.approx(0.05)
     assert arbiter.fuse(0.0, [cmd(0.0, "h", yaw=0.0)], {}).yaw == 0.0

@@ -156,7 +156,7 @@ async def test_a_failing_behaviour_is_dropped_not_fatal() -> None:
     fused = loop.cycle(0.0)
     loop.cycle(0.05)
     assert loop.faults == {"boom": 2, "spin": 0}
-    assert fused.yaw == pytest.approx(0.075 + 0.925 * 0.5)  # unruled: activation 1
+    assert fused.yaw == pytest.approx(0.05 + 0.95 * 0.5)  # unruled: activation 1 (yaw dead band)
     assert fused.surge == 0.0
 
 

@@ -25,6 +25,7 @@ from rovapp.sim.autopilot.control import (
     MAX_YAW_RATE,
     YAW_DEAD_ZONE,
     YAW_FF,
+    YAW_KI,
     YAW_RELEASE_S,
     YAW_TC,
     YAW_TC_STOP,
@@ -162,7 +163,8 @@ class _PlainController(ModeController):
         tc = YAW_TC_STOP if abs(rate_target) < abs(prev) else YAW_TC
         self._rate_cmd = prev + (rate_target - prev) * min(1.0, dt / tc)
         cmd = self._rate_cmd
-        return _clip(YAW_FF * cmd + self._kp_yaw_rate * (cmd - est.r))
+        self._yaw_i = _clip(self._yaw_i + YAW_KI * (cmd - est.r) * dt, 0.3)
+        return _clip(YAW_FF * cmd + self._kp_yaw_rate * (cmd - est.r) + self._yaw_i)
 
 
 def test_mode_controller_update_is_the_plain_form() -> None:

@@ -37,7 +37,12 @@ def sitl_config(launcher: Path, **more: Any) -> LoadedConfig:
 
 def firmware_groups() -> set[int]:
     """Process groups of this test process's children that run the firmware's launcher."""
-    me, groups = os.getpid(), set()
+    return firmware_groups_of(os.getpid())
+
+
+def firmware_groups_of(parent: int) -> set[int]:
+    """Process groups of ``parent``'s children that run the firmware's launcher."""
+    groups = set()
     for entry in Path("/proc").iterdir():
         if not entry.name.isdigit():
             continue
@@ -47,17 +52,27 @@ def firmware_groups() -> set[int]:
         except OSError:
             continue
         fields = stat.rsplit(")", 1)[1].split()
-        if int(fields[1]) == me and b"JSON:127.0.0.1" in cmdline:
+        if int(fields[1]) == parent and b"JSON:127.0.0.1" in cmdline:
             groups.add(int(fields[2]))
     return groups
 
 
 def group_alive(pgid: int) -> bool:
-    try:
-        os.killpg(pgid, 0)
-    except ProcessLookupError:
-        return False
-    return True
+    """Whether a live (not zombie) process is in group ``pgid``.
+
+    The firmware outlives its launcher for a moment when the group is killed, and a zombie
+    waits for init (PID 1 here may be slow to reap it), so zombies do not count.
+    """
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            fields = (entry / "stat").read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[2]) == pgid and fields[0] != "Z":
+            return True
+    return False
 
 
 def run(loaded: LoadedConfig, max_sim_s: float, on_step: Any = None) -> DemoResult:
@@ -117,3 +132,43 @@ def test_stalled_firmware_ends_the_run_and_is_ended(sitl_launcher: Path) -> None
     with pytest.raises(SitlStalledError, match=r"no servo frame from the firmware for 1 s"):
         run(loaded, max_sim_s=30.0, on_step=stall)
     assert stopped and not group_alive(stopped[0])
+
+
+def test_rovapp_sim_serves_the_firmware_in_real_time_and_ends_it(sitl_launcher: Path) -> None:
+    """``rovapp sim --autopilot sitl``: MAVLink on the firmware's TCP port, SIGTERM ends all."""
+    import subprocess
+    import sys
+
+    from pymavlink import mavutil
+
+    env = dict(os.environ, ROVAPP_SITL=str(sitl_launcher))
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "rovapp", "sim", "--autopilot", "sitl"],
+        cwd=ROOT,
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        assert proc.stdout is not None
+        line = proc.stdout.readline()  # the first line names the firmware's MAVLink port
+        assert "ArduSub SITL instance" in line, line
+        port = int(line.split("tcp:127.0.0.1:")[1].split()[0])
+        groups = firmware_groups_of(proc.pid)
+        assert len(groups) == 1
+        link = mavutil.mavlink_connection(f"tcp:127.0.0.1:{port}", source_system=254)
+        try:
+            heartbeat = link.wait_heartbeat(timeout=20)
+            assert heartbeat is not None and heartbeat.type == 12  # MAV_TYPE_SUBMARINE
+            attitude = link.recv_match(type="ATTITUDE", blocking=True, timeout=10)
+            assert attitude is not None  # the firmware's EKF runs on rovapp's physics
+        finally:
+            link.close()
+        proc.send_signal(signal.SIGTERM)
+        assert proc.wait(timeout=30) == 0
+        assert not any(group_alive(g) for g in groups)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()

@@ -21,9 +21,11 @@ DEAD_ZONE: Final = 30 / 400
 #: 4.7 SITL on rovapp's physics (ALT_HOLD, steady rate against ch4: 1525 → 2.5 °/s, 1535 → 5.7,
 #: 1545 → 9.5, 1560 → 16, 1580 → 23.8, 1600 → 32, 1700 → 72.4): 0.40 °/s per µs past 20 µs,
 #: though RC4_DZ reads 40 (ALT_HOLD steady-rate probes on SITL, 2026-12-21). The loop below
-#: settles 1.29× above its target (YAW_FF), so a 119 °/s target gives the firmware's 153 °/s.
+#: The rate loop's integrator takes the steady rate to the target, as the firmware's does.
 YAW_DEAD_ZONE: Final = 20 / 400
-MAX_YAW_RATE: Final = math.radians(119.0)
+MAX_YAW_RATE: Final = math.radians(153.0)
+#: Yaw-rate integral gain: yaw demand per rad of accumulated rate error.
+YAW_KI: Final = 1.0
 #: Full-stick angle target for roll (ANGLE_MAX-like).
 MAX_ANGLE: Final = math.radians(30.0)
 #: Full-stick climb rate in ALT_HOLD (PILOT_SPEED_UP = 200 cm/s at 0.25 stick gives 0.5 m/s).
@@ -118,6 +120,7 @@ class ModeController:
         self._since_yaw = math.inf
         #: The shaped yaw-rate target (rad/s).
         self._rate_cmd = 0.0
+        self._yaw_i = 0.0
 
     @property
     def alt_target(self) -> float | None:
@@ -136,6 +139,7 @@ class ModeController:
         self._thr_i = 0.0
         self._since_yaw = math.inf  # a new mode holds the heading it starts with
         self._rate_cmd = 0.0
+        self._yaw_i = 0.0
 
     def update(self, mode: int, sticks: Axes, est: Estimate, dt: float) -> Axes:
         """Return motor demands for ``mode`` given the pilot's ``sticks``."""
@@ -171,7 +175,11 @@ class ModeController:
         prev = self._rate_cmd
         tc = YAW_TC_STOP if abs(rate_target) < abs(prev) else YAW_TC
         cmd = self._rate_cmd = prev + (rate_target - prev) * min(1.0, dt / tc)
-        yaw = max(-1.0, min(1.0, YAW_FF * cmd + self._kp_yaw_rate * (cmd - est.r)))
+        err = cmd - est.r
+        # the rate loop's integrator (ArduSub's rate PID has one): it pushes through the T200
+        # dead band at small rates and takes the steady rate to the target exactly
+        self._yaw_i = max(-0.3, min(0.3, self._yaw_i + YAW_KI * err * dt))
+        yaw = max(-1.0, min(1.0, YAW_FF * cmd + self._kp_yaw_rate * err + self._yaw_i))
         if mode == Mode.STABILIZE:
             throttle = sticks.throttle
         else:
