@@ -147,7 +147,7 @@ def test_rovapp_sim_serves_the_firmware_in_real_time_and_ends_it(sitl_launcher: 
         cwd=ROOT,
         env=env,
         stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
+        stderr=subprocess.DEVNULL,
         text=True,
     )
     try:
@@ -172,3 +172,5 @@ def test_rovapp_sim_serves_the_firmware_in_real_time_and_ends_it(sitl_launcher: 
         if proc.poll() is None:
             proc.kill()
             proc.wait()
+        if proc.stdout is not None:
+            proc.stdout.close()
