@@ -112,15 +112,13 @@ async def _serve_sitl(config: SimConfig, endpoints: EndpointsConfig, file: str) 
     from rovapp.config import SimSection
     from rovapp.sim.runner import SimRunner
     from rovapp.sim.sitl.backend import RealtimeDriver, watch_firmware
+    from rovapp.sim.sitl.config import firmware_physics
     from rovapp.sim.sitl.instances import SitlError
     from rovapp.sim.sitl.physics import JsonPhysics
     from rovapp.sim.sitl.session import SitlSession
 
     sitl_cfg = config.sitl if isinstance(config, SimSection) else SimSection().sitl
-    update: dict[str, object] = {"physics_rate_hz": float(sitl_cfg.frame_rate_hz)}
-    if sitl_cfg.boot_at_surface:
-        update["start"] = config.start.model_copy(update={"depth_m": 0.0})
-    physics_cfg = config.model_copy(update=update)
+    physics_cfg = firmware_physics(config, sitl_cfg)
     try:
         async with SitlSession(sitl_cfg, speedup=1.0, file=file) as sitl:
             runner = SimRunner(physics_cfg, WallClock(), endpoints=endpoints, autopilot="sitl")

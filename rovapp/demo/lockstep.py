@@ -318,9 +318,9 @@ async def _run(
     clock = VirtualClock()
     sim_config: SimConfig = root.sim
     if sitl is not None:  # the physics steps with the firmware's frames
-        sim_config = root.sim.model_copy(
-            update={"physics_rate_hz": float(sitl.config.frame_rate_hz)}
-        )
+        from rovapp.sim.sitl.config import firmware_physics  # noqa: PLC0415
+
+        sim_config = firmware_physics(root.sim, sitl.config)
     runner = SimRunner(
         sim_config,
         clock,

@@ -162,7 +162,28 @@ async def watch_firmware(firmware: Firmware, link: ServoLink) -> None:
         )
 
 
-class LockstepDriver:
+class _Driver:
+    """What both drivers share: the socket, the physics core, and the two wall-clock bounds."""
+
+    def __init__(
+        self, link: ServoLink, physics: JsonPhysics, boot_timeout_s: float, stall_timeout_s: float
+    ) -> None:
+        self.link = link
+        self.physics = physics
+        self._boot_timeout_s = boot_timeout_s
+        self._stall_timeout_s = stall_timeout_s
+        self._started = False
+
+    async def _next_frame(self) -> tuple[ServoFrame, Address]:
+        """The next frame: the boot bound for the first, the stall bound after it."""
+        if self._started:
+            return await self.link.next_frame(self._stall_timeout_s, "stalled")
+        frame = await self.link.next_frame(self._boot_timeout_s, "at boot")
+        self._started = True
+        return frame
+
+
+class LockstepDriver(_Driver):
     """Moves a :class:`VirtualClock` frame by frame with the firmware (see module docstring).
 
     Args:
@@ -185,24 +206,16 @@ class LockstepDriver:
         boot_timeout_s: float,
         stall_timeout_s: float,
     ) -> None:
-        self.link = link
-        self.physics = physics
+        super().__init__(link, physics, boot_timeout_s, stall_timeout_s)
         self.clock = clock
         self._advance_to = advance_to
-        self._boot_timeout_s = boot_timeout_s
-        self._stall_timeout_s = stall_timeout_s
-        self._started = False
         self._repeats = 0
 
     async def advance(self, delta: float) -> None:
         """Serve frames until the clock has moved ``delta`` s (at least one frame)."""
         target = self.clock.now() + delta
         while True:
-            if self._started:
-                frame, addr = await self.link.next_frame(self._stall_timeout_s, "stalled")
-            else:
-                frame, addr = await self.link.next_frame(self._boot_timeout_s, "at boot")
-                self._started = True
+            frame, addr = await self._next_frame()
             dt = self.physics.handle(frame)
             if dt > 0.0:
                 self._repeats = 0
@@ -219,7 +232,7 @@ class LockstepDriver:
                 return
 
 
-class RealtimeDriver:
+class RealtimeDriver(_Driver):
     """Answers every frame at once; the firmware keeps real time itself (see module docstring).
 
     Args:
@@ -237,15 +250,11 @@ class RealtimeDriver:
         boot_timeout_s: float,
         stall_timeout_s: float,
     ) -> None:
-        self.link = link
-        self.physics = physics
-        self._boot_timeout_s = boot_timeout_s
-        self._stall_timeout_s = stall_timeout_s
+        super().__init__(link, physics, boot_timeout_s, stall_timeout_s)
 
     async def run(self) -> None:
         """Serve frames until cancelled or the link fails (raises its error)."""
-        frame, addr = await self.link.next_frame(self._boot_timeout_s, "at boot")
         while True:
+            frame, addr = await self._next_frame()
             self.physics.handle(frame)
             self.link.send(self.physics.reply(), addr)
-            frame, addr = await self.link.next_frame(self._stall_timeout_s, "stalled")

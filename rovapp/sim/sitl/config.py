@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
+from typing import TypeVar
 
 from pydantic import BaseModel, ConfigDict, Field
 
@@ -66,6 +67,22 @@ class SitlConfig(BaseModel):
     boot_at_surface: bool = Field(True, description="start at the surface: ArduSub zeroes depth")
     boot_timeout_s: float = Field(30.0, gt=0.0, description="wait for the first servo frame, s")
     stall_timeout_s: float = Field(10.0, gt=0.0, description="no servo frame this long: stalled")
+
+
+_Sim = TypeVar("_Sim", bound=BaseModel)
+
+
+def firmware_physics(sim: _Sim, config: SitlConfig) -> _Sim:
+    """``[sim]`` as the firmware's physics (one place for lockstep and ``rovapp sim``).
+
+    The firmware's frame rate becomes the native step, and with ``boot_at_surface`` the start
+    pose moves to the surface (ArduSub zeroes its depth at boot).
+    """
+    update: dict[str, object] = {"physics_rate_hz": float(config.frame_rate_hz)}
+    start = getattr(sim, "start", None)
+    if config.boot_at_surface and isinstance(start, BaseModel):
+        update["start"] = start.model_copy(update={"depth_m": 0.0})
+    return sim.model_copy(update=update)
 
 
 def resolve_launcher(config: SitlConfig, file: str = "[sim.sitl]") -> Path:
