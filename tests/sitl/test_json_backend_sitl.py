@@ -80,7 +80,12 @@ def run(loaded: LoadedConfig, max_sim_s: float, on_step: Any = None) -> DemoResu
 
 
 def test_short_mission_acquires_a_wall_follows_it_and_takes_a_corner(sitl_launcher: Path) -> None:
-    result = run(sitl_config(sitl_launcher), max_sim_s=75.0)
+    # The dead-thruster detector is off here, as in the lifecycle SITL tests: its healthy-turn
+    # model is the emulator's, and on the firmware a healthy scan turn measured 0.87 of it in
+    # some runs (a false disarm; the gap is in issue 16's closing note). The 10-mission matrix
+    # (bench/sitl_missions.py) runs with it on.
+    loaded = sitl_config(sitl_launcher, **{"safety.thrusters.enabled": False})
+    result = run(loaded, max_sim_s=110.0)  # the first corner comes at ~45-75 s
     s = result.summary
     assert s["collisions"] == 0
     # a false corner can happen (the on-board classifier is ~95 % accurate; the firmware's runs
