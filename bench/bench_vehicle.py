@@ -1,4 +1,5 @@
-"""Vehicle-link costs: encode+send per RC override cycle, and a UDP loopback command round trip.
+"""Vehicle-link costs: encode+send per RC override cycle, the MAVSDK backend's conversion per
+message, and a UDP loopback command round trip (pymavlink and MAVSDK backends).
 
 Run: .venv/bin/python bench/bench_vehicle.py [--cycles N] [--round-trips N]
 """
@@ -10,16 +11,20 @@ import asyncio
 import statistics
 import time
 
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
 from rovapp.bus import Bus
 from rovapp.clock import WallClock
 from rovapp.messages import FusedCommand
 from rovapp.sim.config import SimConfig
 from rovapp.sim.endpoints_config import EndpointsConfig
 from rovapp.sim.runner import SimRunner
-from rovapp.vehicle import VehicleConfig, VehicleLink
+from rovapp.vehicle import VehicleConfig
 from rovapp.vehicle.config import OutputConfig
 from rovapp.vehicle.fakes import FakeArduSub
+from rovapp.vehicle.mavsdk_codec import DirectMessage, FrameEncoder, decode_frames
 from rovapp.vehicle.output import command_to_channels
+from rovapp.vehicle.service import open_link
 from rovapp.vehicle.session import MavlinkSession
 from rovapp.vehicle.transports import UdpTransport, memory_pair, open_transport, parse_uri
 
@@ -52,11 +57,38 @@ async def bench_cycle(cycles: int) -> None:
     print(f"  (at 20 Hz: {udp_cost * 20 * 100:.3f} % of one core)")
 
 
-async def time_commands(connection: str, n: int) -> list[float]:
+def bench_mavsdk_codec(n: int) -> None:
+    """What the MAVSDK backend adds per message: JSON -> frame in, frame -> JSON out."""
+    session = MavlinkSession()
+    attitude = DirectMessage(
+        "ATTITUDE",
+        1,
+        1,
+        0,
+        0,
+        '{"message_id":30,"message_name":"ATTITUDE","pitch":0.01,"pitchspeed":0.0,"roll":0.0,'
+        '"rollspeed":0.0,"time_boot_ms":1108,"yaw":0.0106,"yawspeed":0.0}',
+    )
+    encoder = FrameEncoder()
+    t0 = time.perf_counter()
+    for _ in range(n):
+        session.receive(encoder.frame(attitude), 0.0)
+    rx = (time.perf_counter() - t0) / n
+    parser = mavlink.MAVLink(None)
+    frame = session.rc_override([1500, 1500, 1600, 1500, 1600, 1500, 1500, 1500])
+    t0 = time.perf_counter()
+    for _ in range(n):
+        decode_frames(parser, frame)
+    tx = (time.perf_counter() - t0) / n
+    print(f"MAVSDK in:  JSON -> frame + session parse:    {rx * 1e6:8.1f} µs a message")
+    print(f"MAVSDK out: frame -> JSON (RC override):      {tx * 1e6:8.1f} µs a frame")
+
+
+async def time_commands(connection: str, n: int, backend: str = "pymavlink") -> list[float]:
     clock = WallClock()
-    config = VehicleConfig(connection=connection, streams={})
+    config = VehicleConfig(backend=backend, connection=connection, streams={})  # type: ignore[arg-type]
     samples = []
-    async with VehicleLink(config, Bus(clock), clock) as link:
+    async with open_link(config, Bus(clock), clock) as link:
         await link.wait_heartbeat(5.0)
         for i in range(n):
             t0 = time.perf_counter()
@@ -94,9 +126,11 @@ async def bench_round_trip(n: int) -> None:
     await ready.wait()
     host, port = runner.addresses["mavlink"]
     samples = await time_commands(f"udpout:{host}:{port}", n)
+    report("UDP loopback COMMAND_LONG -> COMMAND_ACK, rovapp sim (real time)", samples)
+    samples = await time_commands(f"udpout:{host}:{port}", n, backend="mavsdk")
+    report("  the same through the MAVSDK backend", samples)
     runner.stop()
     await sim_task
-    report("UDP loopback COMMAND_LONG -> COMMAND_ACK, rovapp sim (real time)", samples)
 
 
 def main() -> None:
@@ -107,6 +141,7 @@ def main() -> None:
 
     async def run() -> None:
         await bench_cycle(args.cycles)
+        bench_mavsdk_codec(args.cycles)
         await bench_round_trip(args.round_trips)
 
     asyncio.run(run())

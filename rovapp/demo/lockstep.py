@@ -26,6 +26,7 @@ from rovapp.compose import build_parts
 from rovapp.config import LoadedConfig
 from rovapp.demo.metrics import summarise
 from rovapp.demo.trace import Trace, TraceSampler
+from rovapp.errors import UsageError
 from rovapp.sensors.links import LINK_OPENER_SERVICE, datagram_opener
 from rovapp.sim.config import SimConfig, StartPose
 from rovapp.sim.runner import SimRunner
@@ -315,6 +316,14 @@ async def _run(
 ) -> DemoResult:
     """:func:`run_lockstep` with the emulator, or with the firmware of ``sitl``."""
     root = loaded.root
+    if sitl is None and root.vehicle.backend == "mavsdk":
+        # MAVSDK moves its messages on its own threads, on the wall clock: only a firmware that
+        # waits for the physics' answers (SITL's lockstep) keeps the two clocks together.
+        raise UsageError(
+            "[vehicle] backend = 'mavsdk' needs a real autopilot at the other end: the"
+            " emulator runs in lockstep in memory. Use --autopilot sitl, or rovapp sim with"
+            " rovapp run"
+        )
     clock = VirtualClock()
     sim_config: SimConfig = root.sim
     if sitl is not None:  # the physics steps with the firmware's frames

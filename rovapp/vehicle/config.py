@@ -121,7 +121,9 @@ class VehicleConfig(StrictModel):
     """The autopilot link (``[vehicle]``)."""
 
     backend: Literal["pymavlink", "mavsdk"] = Field(
-        "pymavlink", description="mavsdk: telemetry and MANUAL_CONTROL only, no modes"
+        "pymavlink",
+        description="the library that moves the messages: pymavlink, or mavsdk (MAVSDK 4's"
+        " MavlinkDirect; no signing, no udpin)",
     )
     connection: str = Field(
         "udpin:127.0.0.1:14550",
@@ -246,13 +248,22 @@ class VehicleConfig(StrictModel):
 
     @model_validator(mode="after")
     def _check(self) -> VehicleConfig:
-        if self.signing_key_file and self.backend != "pymavlink":
-            msg = "signing_key_file needs backend = 'pymavlink'"
-            raise ValueError(msg)
-        if self.direct_thrusters and self.backend != "pymavlink":
-            msg = "direct_thrusters needs backend = 'pymavlink'"
-            raise ValueError(msg)
-        if self.peer and self.backend != "pymavlink":
-            msg = "peer needs backend = 'pymavlink' (MAVSDK picks its own peer)"
-            raise ValueError(msg)
+        if self.backend == "mavsdk":
+            # What MAVSDK-Python 4.1 cannot do (rovapp/vehicle/mavsdk_backend.py): refused
+            # here, not found out in flight.
+            if self.signing_key_file:
+                msg = (
+                    "signing_key_file needs backend = 'pymavlink': MAVSDK-Python 4.1 has no"
+                    " MAVLink signing"
+                )
+                raise ValueError(msg)
+            if self.connection.startswith("udpin:") or self.peer:
+                msg = (
+                    f"connection = {self.connection!r} with backend = 'mavsdk': MAVSDK does not"
+                    " say which address a message came from, so the udpin peer lock cannot be"
+                    " kept (docs/security.md); use udpout:HOST:PORT (a BlueOS or"
+                    " mavlink-router udpin endpoint), tcp:HOST:PORT or serial:DEVICE:BAUD, or"
+                    " backend = 'pymavlink'"
+                )
+                raise ValueError(msg)
         return self

@@ -40,8 +40,8 @@ from rovapp.vehicle.session import (
     numeric_fields,
 )
 from rovapp.vehicle.transports import (
+    OwnedTransport,
     PeerLock,
-    TcpTransport,
     Transport,
     TransportClosedError,
     UdpTransport,
@@ -126,7 +126,7 @@ class VehicleLink(LinkCommands):
         self._stream_ids = {name: message_id(name) for name in config.streams}
         self._telemetry = frozenset(config.telemetry)
         self._transport = transport
-        self._owned: UdpTransport | TcpTransport | None = None
+        self._owned: OwnedTransport | None = None
         self._probe_key: bytes | None = None  # the signing key, for the udpin peer check
         self._tasks = TaskSet(self.log, "vehicle task failed")
         self._acks: dict[int, asyncio.Future[int]] = {}

@@ -1,40 +1,53 @@
-"""The MAVSDK backend (``backend = "mavsdk"``): telemetry and MANUAL_CONTROL only.
+"""The MAVSDK backend (``backend = "mavsdk"``): the vehicle link with MAVSDK moving the messages.
 
-What an ArduSub-style endpoint accepts from MAVSDK 4.1 (checked against the simulator's
-emulator, which follows ``ardusub-contract.md``; see ``docs/vehicle-link.md``):
+What the link needs, and what MAVSDK 4.1 (the native Python binding, no gRPC server) offers
+for it on ArduSub (checked against the simulator's emulator and the real ArduSub SITL firmware;
+``docs/vehicle-link.md`` has the table):
 
-* works: discovery, ATTITUDE, armed state, arm/disarm (``Action.arm``/``disarm``), and
-  ``ManualControl.set_manual_control_input`` (MANUAL_CONTROL, which ArduSub turns into RC
-  channels through its pilot gain: full stick is only ±200 µs at the default
-  ``JS_GAIN_DEFAULT = 0.5``);
-* does not work: any flight-mode change — MAVSDK logs "Cannot translate flight mode to ArduPilot
-  mode, for MAV_TYPE: 12" and fails ``start_position_control``, ``hold`` and the like; its
-  ``flight_mode`` telemetry reads UNKNOWN for ArduSub's modes. :meth:`MavsdkLink.set_mode`
-  therefore raises. Start the vehicle in MANUAL (its boot mode) or set the mode elsewhere.
+* connection, discovery and its own GCS HEARTBEAT: MAVSDK's core (``Mavsdk``,
+  ``add_any_connection``, the system of ``target_system``);
+* flight modes: the Action plugin cannot set ArduSub's ("Cannot translate flight mode to
+  ArduPilot mode, for MAV_TYPE: 12") and Telemetry reads them as UNKNOWN; MAVSDK's answer is
+  raw MAVLink, the **MavlinkDirect** plugin;
+* HEARTBEAT ``system_status``/``custom_mode``, SCALED_PRESSURE2, RC_CHANNELS, SERVO_OUTPUT_RAW,
+  STATUSTEXT, RC_CHANNELS_OVERRIDE: not in Telemetry/ManualControl either (ManualControl's
+  MANUAL_CONTROL goes through ArduSub's pilot gain: ±200 µs, half our authority, and it has
+  no release); MavlinkDirect carries them all;
+* parameters (RC_OVERRIDE_TIME), arming, stream intervals: the Param and Action plugins work,
+  but with their own retry and confirm rules; the same requests over MavlinkDirect keep ours.
 
-MAVSDK runs its own C++ threads; each subscription is one async generator kept in one named
-task here, fanned out on the bus (subscribing twice to a stream cancels the first).
+So every message goes through MavlinkDirect, and :class:`MavsdkTransport` turns it into the
+frames the pymavlink backend parses (:mod:`rovapp.vehicle.mavsdk_codec`). :class:`MavsdkLink`
+is :class:`~rovapp.vehicle.link.VehicleLink` on that transport: heartbeat and boot waits,
+modes confirmed by HEARTBEAT, arming with retries, the RC_OVERRIDE_TIME check, stream requests,
+RC override and the stop sequence are the same code on both backends, and so are their tests.
+
+What MAVSDK cannot do is refused at config check (``[vehicle]``): signing (MAVSDK-Python 4.1
+has no signing API) and ``udpin`` (MavlinkDirect does not say which address a message came
+from, so the peer lock of ``docs/security.md`` cannot be kept).
 """
 
 from __future__ import annotations
 
 import asyncio
-import math
-from types import TracebackType
+import concurrent.futures
+import contextlib
 from typing import Any
 
 import structlog
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from rovapp.bus import Bus
 from rovapp.clock import Clock
-from rovapp.messages import Attitude, FusedCommand, MavlinkTelemetry, Topics, VehicleStatus
-from rovapp.tasks import TaskSet
 from rovapp.vehicle.config import VehicleConfig
-from rovapp.vehicle.errors import CommandRejectedError, CommandTimeoutError, VehicleError
-from rovapp.vehicle.session import AutopilotState
-from rovapp.vehicle.transports import parse_uri
+from rovapp.vehicle.errors import LinkOpenError
+from rovapp.vehicle.link import VehicleLink
+from rovapp.vehicle.mavsdk_codec import DirectMessage, FrameCodecError, FrameEncoder, decode_frames
+from rovapp.vehicle.transports import Transport, TransportClosedError, parse_uri
 
-__all__ = ["ManualControlWriter", "MavsdkLink", "mavsdk_url"]
+__all__ = ["MavsdkLink", "MavsdkTransport", "mavsdk_url"]
+
+_LOG_EVERY = 100  # unconvertible messages: log the first, then every 100th
 
 
 def mavsdk_url(connection: str) -> str:
@@ -46,196 +59,219 @@ def mavsdk_url(connection: str) -> str:
         return f"tcpout://{ep.host}:{ep.port}"
     if ep.kind in ("udpin", "udpout"):
         return f"{ep.kind}://{ep.host}:{ep.port}"
-    raise VehicleError(f"{connection!r}: the MAVSDK backend cannot use in-memory transports")
+    raise LinkOpenError(connection, OSError(0, "the MAVSDK backend cannot use in-memory ends"))
 
 
-class MavsdkLink:
-    """Vehicle link through MAVSDK; same lifecycle and status surface as ``VehicleLink``.
+class MavsdkTransport:
+    """A :class:`~rovapp.vehicle.transports.Transport` whose bytes travel through MAVSDK.
+
+    ``recv()`` returns one MAVLink frame per message MAVSDK received from the autopilot's
+    system (``target_system``); ``send()`` hands each frame of ``data`` to MavlinkDirect.
+    Until MAVSDK has discovered the autopilot, our frames are dropped (counted in
+    :attr:`dropped_before_discovery`): MAVSDK's own HEARTBEAT, with our ids, is what makes an
+    ArduSub or a BlueOS router start talking to us.
 
     Args:
-        config: the ``[vehicle]`` section (``source_system``/``source_component`` are used for
-            MAVSDK's own HEARTBEAT, so ArduSub accepts its MANUAL_CONTROL as from the GCS).
-        bus: where status and telemetry go.
-        clock: stamps the messages.
+        config: the ``[vehicle]`` section (connection, our ids, the autopilot's sysid).
         log: a structlog logger.
     """
 
-    def __init__(self, config: VehicleConfig, bus: Bus, clock: Clock, *, log: Any = None) -> None:
+    def __init__(self, config: VehicleConfig, *, log: Any = None) -> None:
         self.config = config
-        self.bus = bus
-        self.clock = clock
         self.log = log if log is not None else structlog.get_logger("rovapp.vehicle.mavsdk")
         self._mavsdk: Any = None
-        self._system: Any = None
-        self._telemetry: Any = None
-        self._action: Any = None
-        self._manual: Any = None
-        self._tasks = TaskSet()
-        self._armed: bool | None = None
-        self._connected = False
-        self._last_update: float | None = None
+        self._direct: Any = None  # mavsdk.plugins.mavlink_direct.MavlinkDirect (sync API)
+        self._handle: Any = None
+        self._queue: asyncio.Queue[Any] = asyncio.Queue()
+        self._sender: concurrent.futures.ThreadPoolExecutor | None = None
+        self._encoder = FrameEncoder()
+        self._parser = mavlink.MAVLink(None)
+        self._parser.robust_parsing = True
+        self._closed = False
+        self.received = 0
+        self.sent = 0
+        self.unconvertible = 0
+        self.send_failures = 0
+        self.dropped_before_discovery = 0
 
-    name = "vehicle.link"
+    async def open(self) -> MavsdkTransport:
+        """Start MAVSDK on the connection (it sends its HEARTBEAT from now on).
 
-    async def run(self, ready: asyncio.Event | None = None) -> None:
-        """Service form (``rovapp.app``): connect, set ``ready``, run until cancelled, close."""
-        async with self:
-            if ready is not None:
-                ready.set()
-            await asyncio.Event().wait()
-
-    async def __aenter__(self) -> MavsdkLink:
+        Raises:
+            LinkOpenError: MAVSDK cannot open the connection (bad URL, port in use, no device).
+        """
         # Imported here: loading the MAVSDK C library costs time and is only needed when chosen.
-        from mavsdk.asyncio import Configuration, Mavsdk  # noqa: PLC0415
-        from mavsdk.asyncio.plugins.action import ActionAsync  # noqa: PLC0415
-        from mavsdk.asyncio.plugins.manual_control import ManualControlAsync  # noqa: PLC0415
-        from mavsdk.asyncio.plugins.telemetry import TelemetryAsync  # noqa: PLC0415
+        from mavsdk.asyncio import Configuration, Mavsdk, MavsdkConnectionError  # noqa: PLC0415
 
         cfg = Configuration.create_manual(
             self.config.source_system, self.config.source_component, True
         )
         self._mavsdk = Mavsdk(cfg)
-        await self._mavsdk.add_any_connection(mavsdk_url(self.config.connection))
-        self._system = await self._mavsdk.first_autopilot(self.config.heartbeat_timeout_s * 3)
-        if self._system is None:
+        try:
+            await self._mavsdk.add_any_connection(mavsdk_url(self.config.connection))
+        except MavsdkConnectionError as exc:
             self._mavsdk.destroy()
-            raise CommandTimeoutError(
-                "MAVSDK autopilot discovery", self.config.heartbeat_timeout_s * 3, 1
-            )
-        self._connected = True
-        self._last_update = self.clock.now()
-        self._telemetry = TelemetryAsync(self._system)
-        self._action = ActionAsync(self._system)
-        self._manual = ManualControlAsync(self._system)
-        self._tasks.spawn(self._attitude(), "vehicle.mavsdk.attitude")
-        self._tasks.spawn(self._armed_state(), "vehicle.mavsdk.armed")
-        self._tasks.spawn(self._connection(), "vehicle.mavsdk.connection")
+            self._mavsdk = None
+            raise LinkOpenError(self.config.connection, OSError(0, f"MAVSDK: {exc}")) from exc
+        # One thread for every send: frames leave in the order they were given (the stop
+        # sequence's neutral frames before its disarm), and MAVSDK's call never blocks the loop.
+        self._sender = concurrent.futures.ThreadPoolExecutor(1, thread_name_prefix="mavsdk-send")
         return self
 
-    async def __aexit__(
-        self,
-        exc_type: type[BaseException] | None,
-        exc: BaseException | None,
-        tb: TracebackType | None,
-    ) -> None:
-        await self.aclose()
+    async def _discover(self) -> None:
+        """Wait (as long as it takes) for MAVSDK to discover ``target_system``; subscribe to it."""
+        from mavsdk.plugins.mavlink_direct import MavlinkDirect  # noqa: PLC0415
+
+        assert self._mavsdk is not None
+        loop = asyncio.get_running_loop()
+        events = self._mavsdk.on_new_system()
+        try:
+            pending = asyncio.ensure_future(anext(events))
+            await asyncio.sleep(0)  # let the subscription register before the first look
+            system = None
+            while system is None:
+                for candidate in await self._mavsdk.get_systems():
+                    if await candidate.get_system_id() == self.config.target_system:
+                        system = candidate
+                        break
+                else:
+                    await pending
+                    pending = asyncio.ensure_future(anext(events))
+        finally:
+            pending.cancel()
+            with contextlib.suppress(asyncio.CancelledError, StopAsyncIteration):
+                await pending
+            await events.aclose()
+        self._direct = MavlinkDirect(system._system)
+
+        def on_message(message: Any, _user_data: Any) -> None:  # MAVSDK's callback thread
+            loop.call_soon_threadsafe(self._queue.put_nowait, message)
+
+        self._handle = self._direct.subscribe_message("", on_message)
+        self.log.info("MAVSDK discovered the autopilot", system=self.config.target_system)
+
+    async def recv(self) -> bytes:
+        """The next autopilot message as a MAVLink frame (waits for discovery first).
+
+        Raises:
+            TransportClosedError: the transport was closed.
+        """
+        if self._closed:
+            raise TransportClosedError("MAVSDK transport closed")
+        if self._direct is None:
+            await self._discover()
+        while True:
+            message = await self._queue.get()
+            if message is None:
+                raise TransportClosedError("MAVSDK transport closed")
+            self.received += 1
+            try:
+                return self._encoder.frame(
+                    DirectMessage(
+                        message.message_name,
+                        message.system_id,
+                        message.component_id,
+                        message.target_system_id,
+                        message.target_component_id,
+                        message.fields_json,
+                    )
+                )
+            except FrameCodecError as exc:
+                self.unconvertible += 1
+                if self.unconvertible % _LOG_EVERY == 1:
+                    self.log.warning(
+                        "MAVSDK message not convertible", error=str(exc), count=self.unconvertible
+                    )
+
+    async def send(self, data: bytes) -> None:
+        """Send every MAVLink frame in ``data`` through MavlinkDirect, in order.
+
+        A message MAVSDK refuses is counted and logged, not raised: like a UDP datagram to an
+        absent peer, the link's own timeouts notice what never arrives.
+
+        Raises:
+            TransportClosedError: the transport was closed.
+        """
+        if self._closed or self._sender is None:
+            raise TransportClosedError("MAVSDK transport closed")
+        if self._direct is None:
+            self.dropped_before_discovery += 1
+            return
+        from mavsdk.plugins.mavlink_direct import MavlinkMessage  # noqa: PLC0415
+
+        loop = asyncio.get_running_loop()
+        for msg in decode_frames(self._parser, data):
+            out = MavlinkMessage(
+                msg.message_name,
+                msg.system_id,
+                msg.component_id,
+                msg.target_system_id,
+                msg.target_component_id,
+                msg.fields_json,
+            )
+            try:
+                await loop.run_in_executor(self._sender, self._direct.send_message, out)
+            except Exception as exc:  # MavlinkDirectError and the C library's refusals
+                self.send_failures += 1
+                if self.send_failures % _LOG_EVERY == 1:
+                    self.log.warning(
+                        "MAVSDK refused a message",
+                        message=msg.message_name,
+                        error=str(exc),
+                        count=self.send_failures,
+                    )
+            else:
+                self.sent += 1
 
     async def aclose(self) -> None:
-        """Stop the subscriptions and release MAVSDK. Idempotent."""
-        await self._tasks.cancel()
+        """Unsubscribe, stop the send thread and release MAVSDK. Idempotent."""
+        if self._closed:
+            return
+        self._closed = True
+        self._queue.put_nowait(None)  # wakes a reader still waiting
+        if self._direct is not None and self._handle is not None:
+            self._direct.unsubscribe_message(self._handle)
+            self._handle = None
+        if self._sender is not None:
+            # Off the loop: a send still in MAVSDK's hands finishes first (its frame is out).
+            await asyncio.get_running_loop().run_in_executor(None, self._sender.shutdown)
+            self._sender = None
+        if self._direct is not None:
+            self._direct.destroy()
+            self._direct = None
         if self._mavsdk is not None:
             self._mavsdk.destroy()
             self._mavsdk = None
 
-    # -- state ----------------------------------------------------------------------------------
-    @property
-    def link_up(self) -> bool:
-        """MAVSDK's own connection state (it times out the autopilot HEARTBEAT itself)."""
-        return self._connected
-
-    @property
-    def autopilot(self) -> AutopilotState | None:
-        """Armed state as MAVSDK reports it; the mode is unknown (custom_mode -1)."""
-        if self._armed is None or self._last_update is None:
-            return None
-        return AutopilotState(self._last_update, self._armed, -1, 0, 0)
-
-    def status(self) -> VehicleStatus:
-        """The current status; ``mode`` is ``"UNKNOWN"``: MAVSDK cannot read ArduSub modes."""
-        armed = bool(self._armed)
-        return VehicleStatus(self.clock.now(), armed, "UNKNOWN", -1, self.link_up)
-
-    # -- commands -------------------------------------------------------------------------------
-    async def arm(self, *, force: bool = False, confirm: bool = True) -> None:
-        """Arm through MAVSDK's Action plugin (``force`` uses ``arm_force``)."""
-        try:
-            await (self._action.arm_force() if force else self._action.arm())
-        except Exception as exc:  # MAVSDK raises its own ActionError types
-            raise CommandRejectedError("arm", -1, type(exc).__name__, [str(exc)]) from exc
-
-    async def disarm(
-        self,
-        *,
-        force: bool = False,
-        confirm: bool = True,
-        timeout_s: float | None = None,
-        retries: int | None = None,
-    ) -> None:
-        """Disarm through MAVSDK (``force``, ``timeout_s``, ``retries`` are not supported)."""
-        try:
-            await self._action.disarm()
-        except Exception as exc:
-            raise CommandRejectedError("disarm", -1, type(exc).__name__, [str(exc)]) from exc
-
-    async def set_mode(self, name: str, *, confirm: bool = True) -> None:
-        """Always raises: MAVSDK cannot set ArduSub flight modes (module docstring)."""
-        raise VehicleError(
-            f"set mode {name}: the MAVSDK backend cannot set ArduSub modes; use the pymavlink "
-            "backend or set the mode from the GCS"
+    def __repr__(self) -> str:
+        return (
+            f"<MavsdkTransport {self.config.connection} rx={self.received} tx={self.sent}"
+            f" unconvertible={self.unconvertible} send_failures={self.send_failures}>"
         )
 
-    async def manual_control(self, x: float, y: float, z: float, r: float) -> None:
-        """Send MANUAL_CONTROL (x, y, r in [-1, 1]; z in [0, 1], 0.5 neutral for ArduSub)."""
-        await self._manual.set_manual_control_input(x, y, z, r)
 
-    # -- subscriptions --------------------------------------------------------------------------
-    async def _attitude(self) -> None:
-        async for att in self._telemetry.subscribe_attitude_euler():
-            now = self.clock.now()
-            roll, pitch, yaw = (math.radians(v) for v in (att.roll_deg, att.pitch_deg, att.yaw_deg))
-            self.bus.publish(Topics.ATTITUDE, Attitude(now, roll, pitch, yaw))
-            self.bus.publish(
-                Topics.TELEMETRY,
-                MavlinkTelemetry(now, "ATTITUDE", {"roll": roll, "pitch": pitch, "yaw": yaw}),
-            )
+class MavsdkLink(VehicleLink):
+    """:class:`~rovapp.vehicle.link.VehicleLink` over a :class:`MavsdkTransport`.
 
-    async def _armed_state(self) -> None:
-        async for armed in self._telemetry.subscribe_armed():
-            self._last_update = self.clock.now()
-            if armed != self._armed:
-                self._armed = bool(armed)
-                self.bus.publish(Topics.VEHICLE, self.status())
-
-    async def _connection(self) -> None:
-        async for connected in self._system.is_connected_state():
-            if bool(connected) != self._connected:
-                self._connected = bool(connected)
-                self.bus.publish(Topics.VEHICLE, self.status())
-                if not connected:
-                    self.log.error("MAVSDK lost the autopilot")
-
-
-class ManualControlWriter:
-    """Output writer for :class:`~rovapp.vehicle.output.OutputStage` on the MAVSDK backend.
-
-    ArduSub maps MANUAL_CONTROL through its pilot gain (default 0.5: x = ±1 gives only
-    ch5 = 1500 ± 200 µs), so the authority is half of the RC-override path unless
-    ``JS_GAIN_DEFAULT`` is raised. ``heave`` (+ down) becomes z = 0.5 − heave/2.
+    Same lifecycle, commands, status and bus output as the pymavlink backend (module
+    docstring); only the transport differs, and it is always opened here (no ``transport=``).
     """
 
-    def __init__(self, link: MavsdkLink) -> None:
-        self._link = link
-        self.last: tuple[float, float, float, float] = (0.0, 0.0, 0.5, 0.0)
+    def __init__(self, config: VehicleConfig, bus: Bus, clock: Clock, *, log: Any = None) -> None:
+        super().__init__(config, bus, clock, log=log)
 
-    @staticmethod
-    def axes(cmd: FusedCommand) -> tuple[float, float, float, float]:
-        """(x, y, z, r) for ``cmd``, clamped; NaN becomes neutral."""
+    async def __aenter__(self) -> MavsdkLink:
+        transport = MavsdkTransport(self.config, log=self.log)
+        await transport.open()
+        self._transport = self._owned = transport
+        await super().__aenter__()
+        return self
 
-        def c(v: float) -> float:
-            return 0.0 if math.isnan(v) else max(-1.0, min(1.0, v))
+    @property
+    def mavsdk(self) -> MavsdkTransport | None:
+        """The MAVSDK transport (its counters), once entered."""
+        transport: Transport | None = self._transport
+        return transport if isinstance(transport, MavsdkTransport) else None
 
-        return (c(cmd.surge), c(cmd.sway), 0.5 - c(cmd.heave) / 2.0, c(cmd.yaw))
-
-    async def write(self, cmd: FusedCommand) -> None:
-        """Send MANUAL_CONTROL for ``cmd``."""
-        self.last = self.axes(cmd)
-        await self._link.manual_control(*self.last)
-
-    async def neutral(self) -> None:
-        """Centred sticks (z = 0.5 is ArduSub's neutral throttle)."""
-        self.last = (0.0, 0.0, 0.5, 0.0)
-        await self._link.manual_control(*self.last)
-
-    async def release(self) -> None:
-        """MANUAL_CONTROL has no release: one centred frame, then silence (the pilot's wins)."""
-        await self.neutral()
+    def __repr__(self) -> str:
+        return f"<MavsdkLink {self.config.connection} up={self.link_up} {self.mavsdk!r}>"

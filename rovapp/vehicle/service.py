@@ -21,7 +21,7 @@ from rovapp.bus import Bus
 from rovapp.clock import Clock
 from rovapp.vehicle.config import VehicleConfig
 from rovapp.vehicle.link import VehicleLink
-from rovapp.vehicle.mavsdk_backend import ManualControlWriter, MavsdkLink
+from rovapp.vehicle.mavsdk_backend import MavsdkLink
 from rovapp.vehicle.output import OutputMode, OutputStage, OutputWriter, RcOverrideWriter
 from rovapp.vehicle.thrusters import MotorTestWriter
 from rovapp.vehicle.transports import Transport
@@ -58,11 +58,12 @@ def make_output_stage(
     log: Any = None,
     mode: OutputMode = OutputMode.DRIVE,
 ) -> OutputStage:
-    """The output stage with the writer the config selects (RC override, motor test, MAVSDK)."""
+    """The output stage with the writer the config selects (RC override or motor test).
+
+    Both backends take the same writers: the MAVSDK link carries the same frames.
+    """
     writer: OutputWriter
-    if isinstance(link, MavsdkLink):
-        writer = ManualControlWriter(link)
-    elif config.direct_thrusters:
+    if config.direct_thrusters:
         writer = MotorTestWriter(link, config.output, config.thrusters)
     else:
         writer = RcOverrideWriter(link, config.output)

@@ -29,6 +29,7 @@ __all__ = [
     "Address",
     "Endpoint",
     "MemoryTransport",
+    "OwnedTransport",
     "PeerLock",
     "TcpTransport",
     "Transport",
@@ -68,6 +69,14 @@ class Transport(Protocol):
         Raises:
             ConnectionError: the transport is closed (ours raise :class:`TransportClosedError`).
         """
+        ...
+
+
+class OwnedTransport(Transport, Protocol):
+    """A transport its opener closes (the link's own UDP, TCP or MAVSDK transport)."""
+
+    async def aclose(self) -> None:
+        """Close it; idempotent."""
         ...
 
 

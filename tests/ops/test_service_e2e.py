@@ -12,12 +12,14 @@ import signal
 import socket
 import subprocess
 import sys
+import tomllib
 from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
 
 from rovapp.bench.stack import bench_config
+from rovapp.commands.config import to_toml
 from rovapp.commands.status import query_status
 from rovapp.mission import Phase
 from tests.helpers import SIM_MAIN
@@ -64,10 +66,26 @@ def notify(tmp_path: Path) -> Iterator[socket.socket]:
     sock.close()
 
 
-def test_run_against_sim_notifies_and_answers_status(tmp_path: Path, notify: socket.socket) -> None:
+def _on_mavsdk(path: Path) -> None:
+    """Point the app of ``path`` at the simulator's UDP port through the MAVSDK backend.
+
+    MAVSDK refuses ``udpin`` (it cannot lock its peer), so it talks first, as to BlueOS.
+    """
+    data = tomllib.loads(path.read_text(encoding="utf-8"))
+    port = data["sim"]["endpoints"]["mavlink_udp_port"]
+    data["vehicle"].update(backend="mavsdk", connection=f"udpout:127.0.0.1:{port}")
+    path.write_text(to_toml(data), encoding="utf-8")
+
+
+@pytest.mark.parametrize("backend", ["pymavlink", "mavsdk"])
+def test_run_against_sim_notifies_and_answers_status(
+    tmp_path: Path, notify: socket.socket, backend: str
+) -> None:
     # The shipped config with the simulator and the app on free loopback ports (one file for
     # both, as `rovapp bench` does): every driver of the real service, the installed start.
     config = bench_config(ROOT / "config.toml", tmp_path, {"app.start": "operator"})
+    if backend == "mavsdk":
+        _on_mavsdk(config)
     sim_cfg = run_cfg = config
     env = {
         **os.environ,
@@ -136,5 +154,48 @@ def test_run_against_sim_notifies_and_answers_status(tmp_path: Path, notify: soc
             except subprocess.TimeoutExpired:
                 proc.kill()
                 proc.wait()
+            if proc.stderr is not None:
+                proc.stderr.close()
+
+
+@pytest.mark.parametrize("backend", ["pymavlink", "mavsdk"])
+def test_a_lost_autopilot_ends_the_run_with_one_line(
+    tmp_path: Path, notify: socket.socket, backend: str
+) -> None:
+    # A mission running, then the autopilot gone for good (the simulator killed): the output
+    # stage goes neutral, the app exits 1 with one `failed` line naming the lost heartbeat.
+    config = bench_config(ROOT / "config.toml", tmp_path, {"app.start": "operator"})
+    if backend == "mavsdk":
+        _on_mavsdk(config)
+    env = {**os.environ, "NOTIFY_SOCKET": str(tmp_path / "notify.sock")}
+    env["RUNTIME_DIRECTORY"] = str(tmp_path / "run")
+    sim = subprocess.Popen([sys.executable, "-c", SIM_MAIN, str(config)], stderr=subprocess.PIPE)
+    app = subprocess.Popen(
+        [sys.executable, "-m", "rovapp", "run", "--config", str(config)],
+        env=env,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        _receive_until(notify, "READY")
+        started = _mission("start", "--socket", str(tmp_path / "status.sock"))
+        assert started.returncode == 0, started.stdout
+        _receive_until_status(notify, "running")
+        sim.kill()
+        sim.wait(timeout=30)
+        assert app.wait(timeout=60) == 1
+        assert app.stderr is not None
+        lines = [json.loads(line) for line in app.stderr.read().splitlines() if line[:1] == "{"]
+        events = [e for e in lines if e.get("component") == "app"]
+        last = events[-1]
+        assert last["event"] == "failed" and last["kind"] == "VehicleLinkLostError", last
+        assert last["exit_code"] == 1 and "heartbeat" in last["error"].lower()
+        assert not [e for e in lines if e["event"] == "crashed"]
+    finally:
+        for proc in (app, sim):
+            if proc.poll() is None:
+                proc.kill()
+            proc.wait(timeout=30)
             if proc.stderr is not None:
                 proc.stderr.close()

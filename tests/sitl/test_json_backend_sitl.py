@@ -79,12 +79,30 @@ def run(loaded: LoadedConfig, max_sim_s: float, on_step: Any = None) -> DemoResu
     return run_in_lockstep_loop(run_lockstep(loaded, max_sim_s=max_sim_s, on_step=on_step))
 
 
-def test_short_mission_acquires_a_wall_follows_it_and_takes_a_corner(sitl_launcher: Path) -> None:
+BACKENDS = ["pymavlink", "mavsdk"]
+
+
+def on_backend(backend: str) -> dict[str, str]:
+    """The ``[vehicle]`` keys for ``backend``; the firmware's TCP replaces the connection.
+
+    MAVSDK refuses the shipped ``udpin`` (it cannot lock its peer), so it gets a TCP one.
+    """
+    if backend == "pymavlink":
+        return {}
+    return {"vehicle.backend": backend, "vehicle.connection": "tcp:127.0.0.1:5760"}
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_short_mission_acquires_a_wall_follows_it_and_takes_a_corner(
+    sitl_launcher: Path, backend: str
+) -> None:
     # The dead-thruster detector is off here, as in the lifecycle SITL tests: its healthy-turn
     # model is the emulator's, and on the firmware a healthy scan turn measured 0.87 of it in
     # some runs (a false disarm; the gap is in issue 16's closing note). The 10-mission matrix
     # (bench/sitl_missions.py) runs with it on.
-    loaded = sitl_config(sitl_launcher, **{"safety.thrusters.enabled": False})
+    loaded = sitl_config(
+        sitl_launcher, **{"safety.thrusters.enabled": False}, **on_backend(backend)
+    )
     result = run(loaded, max_sim_s=110.0)  # the first corner comes at ~45-75 s
     s = result.summary
     assert s["collisions"] == 0
@@ -101,8 +119,11 @@ def test_short_mission_acquires_a_wall_follows_it_and_takes_a_corner(sitl_launch
     assert not firmware_groups()
 
 
-def test_rc_override_time_refused_then_accepted_from_boot_params(sitl_launcher: Path) -> None:
-    refuse = {"vehicle.rc_override_time_check": "refuse"}
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_rc_override_time_refused_then_accepted_from_boot_params(
+    sitl_launcher: Path, backend: str
+) -> None:
+    refuse = {"vehicle.rc_override_time_check": "refuse", **on_backend(backend)}
     result = run(sitl_config(sitl_launcher, **refuse), max_sim_s=15.0)
     assert result.exit_status == 1
     assert "RC_OVERRIDE_TIME" in result.exit_reason and "3" in result.exit_reason

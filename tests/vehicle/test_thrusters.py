@@ -69,8 +69,6 @@ def test_t200_inverse_round_trips_and_is_symmetric() -> None:
 def test_config_rules() -> None:
     with pytest.raises(ValidationError, match="2 V steps"):
         DirectThrusterConfig(battery_voltage=15.0)
-    with pytest.raises(ValidationError, match="pymavlink"):
-        VehicleConfig(direct_thrusters=True, backend="mavsdk")
 
 
 async def test_motor_tests_per_cycle_then_neutral_on_stop() -> None:
