@@ -21,7 +21,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
-from rovapp.app import App, Service
+from rovapp.app import App, Service, StartupTimeoutError
 from rovapp.bus import Bus, Topic
 from rovapp.clock import Clock, next_tick
 from rovapp.lifecycle.states import CommandRelay
@@ -167,43 +167,85 @@ async def _announce(app: App, stop: asyncio.Event, ops: Ops, status: StatusServe
 
 
 async def run_with_ops(app: App, stop: asyncio.Event, ops: Ops) -> int:
-    """Run ``app`` inside the ops layer; returns the app's exit status."""
+    """Run ``app`` inside the ops layer; returns the app's exit status.
+
+    Raises:
+        StartupTimeoutError: an ops service (or the watchdog) was not ready within
+            ``[app] ready_timeout_s``; the app was not started (exit status 1, one line).
+    """
     log = get_logger("ops")
     notifier = ops.notifier
     limit = app.config.root.app.shutdown.logs_s
+    timeout_s = app.config.root.app.ready_timeout_s
     notifier.status("starting")
     status = next((s for s in ops.services if isinstance(s, StatusServer)), None)
     tasks: list[asyncio.Task[None]] = []
+    not_ready: list[str] = []
+    code = 1
     try:
         async with asyncio.TaskGroup() as tg:
-            events = []
+            events: dict[str, asyncio.Event] = {}
             for svc in ops.services:
                 ready = asyncio.Event()
                 tasks.append(tg.create_task(_guarded(svc, ready, log), name=svc.name))
-                events.append(ready)
-            wd_ready = asyncio.Event()
+                events[svc.name] = ready
+            wd_ready = events[ops.watchdog.name] = asyncio.Event()
             tasks.append(tg.create_task(ops.watchdog.run(wd_ready), name=ops.watchdog.name))
-            async with asyncio.timeout(app.config.root.app.ready_timeout_s):
-                await asyncio.gather(*(e.wait() for e in [*events, wd_ready]))
-            announcer = tg.create_task(_announce(app, stop, ops, status), name="ops.announce")
-            stopping = tg.create_task(_stopping(stop, notifier), name="ops.stopping")
-            try:
-                code = await app.run(stop)
-            finally:
-                announcer.cancel()
-                if not stopping.done():
-                    stopping.cancel()
-                    notifier.stopping(f"stopping: {app.exit_reason or 'app ended'}")
-                # Recorder and live view stop last, so they capture the whole shutdown.
-                for task in reversed(tasks):
+            not_ready = await _not_ready_after(events, timeout_s)
+            if not_ready:
+                for task in tasks:  # nothing of the vehicle has started: just end them
                     task.cancel()
-                _, pending = await asyncio.wait(tasks, timeout=limit)
-                if pending:
-                    stuck = [t.get_name() for t in pending]
-                    log.error("shutdown_stage_timeout", stage="ops", stuck=stuck)
+            else:
+                code = await _run_app(app, stop, ops, status, tg, tasks, limit, log)
     finally:
         notifier.close()
+    if not_ready:
+        raise StartupTimeoutError(
+            f"ops start-up timed out after {timeout_s:g} s; not ready: {', '.join(not_ready)}",
+            not_ready,
+        )
     return code
+
+
+async def _not_ready_after(events: dict[str, asyncio.Event], timeout_s: float) -> list[str]:
+    """The names whose event is still unset after ``timeout_s`` (wall clock: ``rovapp run``)."""
+    waits = {name: asyncio.ensure_future(event.wait()) for name, event in events.items()}
+    try:
+        await asyncio.wait(waits.values(), timeout=timeout_s)
+    finally:
+        for fut in waits.values():
+            fut.cancel()
+    return [name for name, event in events.items() if not event.is_set()]
+
+
+async def _run_app(
+    app: App,
+    stop: asyncio.Event,
+    ops: Ops,
+    status: StatusServer | None,
+    tg: asyncio.TaskGroup,
+    tasks: list[asyncio.Task[None]],
+    limit: float,
+    log: Any,
+) -> int:
+    """The app's run with the announcer beside it; the ops services end after it, last first."""
+    notifier = ops.notifier
+    announcer = tg.create_task(_announce(app, stop, ops, status), name="ops.announce")
+    stopping = tg.create_task(_stopping(stop, notifier), name="ops.stopping")
+    try:
+        return await app.run(stop)
+    finally:
+        announcer.cancel()
+        if not stopping.done():
+            stopping.cancel()
+            notifier.stopping(f"stopping: {app.exit_reason or 'app ended'}")
+        # Recorder and live view stop last, so they capture the whole shutdown.
+        for task in reversed(tasks):
+            task.cancel()
+        _, pending = await asyncio.wait(tasks, timeout=limit)
+        if pending:
+            stuck = [t.get_name() for t in pending]
+            log.error("shutdown_stage_timeout", stage="ops", stuck=stuck)
 
 
 async def _guarded(svc: Service, ready: asyncio.Event, log: Any) -> None:

@@ -21,12 +21,13 @@ import pytest
 import structlog
 
 from rovapp import cli
-from rovapp.app import App, AppParts
+from rovapp.app import App, AppParts, StartupTimeoutError
 from rovapp.bus import Bus
 from rovapp.clock import VirtualClock
 from rovapp.config import parse_config
 from rovapp.demo import variants
 from rovapp.demo.lockstep import run_lockstep
+from rovapp.ops.runtime import build_ops, run_with_ops
 from rovapp.plugins import PluginRegistry
 from rovapp.sim.fault_scenarios import run_scenario, scenario
 from rovapp.testing import FakeOutput
@@ -280,3 +281,35 @@ async def test_a_bug_is_the_one_crashed_line_with_its_traceback() -> None:
     last = logs[-1]
     assert last["event"] == "crashed" and last["exit_code"] == 1
     assert isinstance(last["exc_info"], ZeroDivisionError)
+
+
+async def test_an_ops_service_never_ready_is_one_failed_line_and_the_app_never_starts() -> None:
+    clock = VirtualClock()
+    bus = Bus(clock)
+    started: list[str] = []
+
+    class Hung:
+        """An ops service that never gets ready (a console stuck binding, say)."""
+
+        name = "ops.hung"
+
+        async def run(self, ready: asyncio.Event) -> None:
+            await asyncio.Event().wait()
+
+    class Control:
+        name = "control"
+
+        async def run(self, ready: asyncio.Event) -> None:
+            started.append(self.name)
+            ready.set()
+
+    data = {"version": 1, "app": {"ready_timeout_s": 0.2}, "ops": {"console": {"enabled": False}}}
+    config = parse_config(data, "t.toml", registry=PluginRegistry())
+    ops = build_ops(config.root.ops, bus, clock, environ={})
+    ops.services.append(Hung())
+    app = App(config, AppParts(output=FakeOutput(bus, clock), control=[Control()]), bus, clock)
+    with pytest.raises(StartupTimeoutError) as info:
+        await run_with_ops(app, asyncio.Event(), ops)
+    assert str(info.value) == "ops start-up timed out after 0.2 s; not ready: ops.hung"
+    assert info.value.not_ready == ["ops.hung"] and info.value.exit_code == 1
+    assert started == []  # nothing of the vehicle ran
