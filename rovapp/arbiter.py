@@ -14,10 +14,23 @@ The rules are data (``[[arbiter.rules]]`` in config.toml), e.g. the paper's
     if = { yaw = "large", depth = "small", contour = "wall" }
     then = { heading = 1.0, depth = 1.0, edge = 0.3, cruise = 0.2 }
 
-A rule's strength is the product (or min) of its antecedent memberships; a behaviour's
-activation is the strength-weighted mean of the activations the rules give it (0 where a rule
-does not name it). A behaviour no rule names gets ``unruled_activation``. An input whose source
-has no value this cycle (inactive or starved) has membership ½ in both terms: unknown.
+A rule's strength is the product (or min) of its antecedent memberships. An input a rule does
+not name matches any value (it is left out of the product): a *partial* rule
+``if = { yaw = "large" }`` stands for every combination with a large yaw error, so a table needs
+no row per combination. A behaviour's activation is the strength-weighted mean of the
+activations the ordinary rules give it (0 where a rule does not name it). A behaviour no rule
+names gets ``unruled_activation``. An input whose source has no value this cycle (inactive or
+starved) has membership ½ in both terms: unknown.
+
+An *override* rule (``priority`` ≥ 1) lets a behaviour take precedence over the table without
+rewriting it: it sets only the behaviours its ``then`` names, to the degree it fires. With ``w``
+the strongest firing of the level's rules naming behaviour ``b`` (several: their
+strength-weighted mean ``a_o``), ``a_b = w·a_o + (1 − w)·a_below``: fully firing, the override's
+value; not firing, the table's; between, a blend, so the hand-over is as soft as the terms.
+Levels apply in increasing priority, so the highest wins.
+
+The coverage check (:meth:`ArbiterConfig.missing_combinations`) reports only real gaps: input
+combinations no rule matches at all, where every ruled behaviour would be off.
 
 Fusion adds the activation-weighted commands of the behaviours per degree of freedom and clips
 to [-1, 1]; commands older than ``max_command_age_s`` are dropped, never fused. Non-zero results
@@ -85,20 +98,34 @@ class ArbiterRule(StrictModel):
     model_config = ConfigDict(frozen=True, extra="forbid", populate_by_name=True)
 
     name: str | None = Field(None, description="label in the debug record (default: the IF part)")
-    if_: dict[str, str] = Field(alias="if", description="input name → term")
+    if_: dict[str, str] = Field(
+        alias="if", description="input name → term; an input not named matches any value"
+    )
     then: dict[str, float] = Field(description="behaviour name → activation in [0, 1]")
+    priority: int = Field(
+        0,
+        ge=0,
+        le=9,
+        description="0: an ordinary rule of the table; >= 1: an override, which sets only the "
+        "behaviours it names, blended over the lower levels by its strength",
+    )
 
     @model_validator(mode="after")
     def _activations_in_range(self) -> ArbiterRule:
         for behaviour, a in self.then.items():
             if not 0.0 <= a <= 1.0:
                 raise ValueError(f"activation of {behaviour!r} must be in [0, 1], got {a}")
+        if self.priority and not self.then:
+            raise ValueError("an override rule (priority >= 1) must name a behaviour in then")
         return self
 
     @property
     def label(self) -> str:
-        """The rule's name, or its antecedent written out."""
-        return self.name or " & ".join(f"{k}={v}" for k, v in sorted(self.if_.items()))
+        """The rule's name, or its antecedent written out (and its priority, if an override)."""
+        if self.name:
+            return self.name
+        text = " & ".join(f"{k}={v}" for k, v in sorted(self.if_.items())) or "always"
+        return f"{text} [priority {self.priority}]" if self.priority else text
 
 
 #: The default 2³ table: (yaw, depth, contour) → activations of (heading, depth, edge, cruise).
@@ -146,7 +173,16 @@ class ArbiterConfig(StrictModel):
     """``[arbiter]``: inputs, the rule base and fusion limits."""
 
     inputs: dict[str, ArbiterInput] = Field(default_factory=_default_inputs)
-    rules: tuple[ArbiterRule, ...] = Field(default_factory=default_rules, min_length=1)
+    rules: tuple[ArbiterRule, ...] = Field(
+        default_factory=default_rules,
+        min_length=1,
+        description="the rule table ([[arbiter.rules]]); an overlay setting it replaces it whole",
+    )
+    extra_rules: dict[str, tuple[ArbiterRule, ...]] = Field(
+        default_factory=dict,
+        description="named groups of rules added to the table ([[arbiter.extra_rules.NAME]]): "
+        "a plugin's overlay adds its own group without repeating the table",
+    )
     t_norm: Literal["product", "min"] = Field("product", description="AND of the antecedents")
     unruled_activation: float = Field(
         1.0, ge=0, le=1, description="activation of behaviours no rule names"
@@ -172,34 +208,98 @@ class ArbiterConfig(StrictModel):
             raise ValueError("dead bands must be within [0, 0.5)")
         return v
 
+    @property
+    def all_rules(self) -> tuple[ArbiterRule, ...]:
+        """The table's rules, then each ``extra_rules`` group's, groups in name order."""
+        return self.rules + tuple(
+            r for name in sorted(self.extra_rules) for r in self.extra_rules[name]
+        )
+
+    def _numbered_rules(self) -> list[tuple[str, ArbiterRule]]:
+        out = [(f"rules[{i}]", r) for i, r in enumerate(self.rules)]
+        for name in sorted(self.extra_rules):
+            out += [(f"extra_rules.{name}[{i}]", r) for i, r in enumerate(self.extra_rules[name])]
+        return out
+
     @model_validator(mode="after")
     def _rules_match_inputs(self) -> ArbiterConfig:
-        seen: set[tuple[tuple[str, str], ...]] = set()
-        for i, rule in enumerate(self.rules):
+        seen: set[tuple[object, ...]] = set()
+        for where, rule in self._numbered_rules():
             for var, term in rule.if_.items():
                 spec = self.inputs.get(var)
                 if spec is None:
                     raise ValueError(
-                        f"rules[{i}]: unknown input {var!r} (inputs: {sorted(self.inputs)})"
+                        f"{where}: unknown input {var!r} (inputs: {sorted(self.inputs)}; add it "
+                        f"as [arbiter.inputs.{var}])"
                     )
                 if term not in spec.terms:
-                    raise ValueError(f"rules[{i}]: {var} has terms {spec.terms}, not {term!r}")
-            key = tuple(sorted(rule.if_.items()))
+                    raise ValueError(f"{where}: {var} has terms {spec.terms}, not {term!r}")
+            key = (rule.priority, *sorted(rule.if_.items()))
             if key in seen:
-                raise ValueError(f"rules[{i}]: duplicate antecedent {rule.label}")
+                raise ValueError(f"{where}: duplicate antecedent {rule.label}")
             seen.add(key)
         return self
 
     def missing_combinations(self) -> list[dict[str, str]]:
-        """Full antecedent combinations no rule covers (``rovapp`` warns about these)."""
+        """Input combinations no rule matches at all (an unnamed input matches any term).
+
+        There every ruled behaviour is off (no rule fires), which is seldom meant.
+        """
         names = sorted(self.inputs)
-        covered = {tuple(sorted(r.if_.items())) for r in self.rules if len(r.if_) == len(names)}
+        rules = [r.if_ for r in self.all_rules]
         out = []
         for combo in itertools.product(*(self.inputs[n].terms for n in names)):
-            key = tuple(zip(names, combo, strict=True))
-            if key not in covered:
-                out.append(dict(key))
+            point = dict(zip(names, combo, strict=True))
+            if not any(all(point.get(k) == v for k, v in a.items()) for a in rules):
+                out.append(point)
         return out
+
+    def coverage_warning(self) -> str | None:
+        """What to tell the user about :meth:`missing_combinations`, with the rules to add."""
+        gaps = self.missing_combinations()
+        if not gaps:
+            return None
+        total = math.prod(len(spec.terms) for spec in self.inputs.values())
+        fixes = _gap_cubes(gaps, {n: spec.terms for n, spec in self.inputs.items()})
+        listed = "; ".join(
+            "if = { " + ", ".join(f'{k} = "{v}"' for k, v in cube.items()) + " }" for cube in fixes
+        )
+        return (
+            f"no arbiter rule matches {len(gaps)} of the {total} input combinations, so every "
+            f"ruled behaviour would be off there; add [[arbiter.rules]] with {listed} "
+            "(and the activations you want in then)"
+        )
+
+
+def _gap_cubes(
+    gaps: Sequence[Mapping[str, str]], terms: Mapping[str, Sequence[str]]
+) -> list[dict[str, str]]:
+    """Few partial antecedents that together match exactly the uncovered combinations.
+
+    Greedy: each gap drops every input whose other terms are gaps too, so a whole missing
+    half (``battery = "low"`` and anything else) becomes one suggested rule, not eight.
+    """
+    missing = {tuple(sorted(g.items())) for g in gaps}
+
+    def all_missing(cube: Mapping[str, str]) -> bool:
+        free = [n for n in sorted(terms) if n not in cube]
+        for combo in itertools.product(*(terms[n] for n in free)):
+            point = {**cube, **dict(zip(free, combo, strict=True))}
+            if tuple(sorted(point.items())) not in missing:
+                return False
+        return True
+
+    cubes: list[dict[str, str]] = []
+    for gap in gaps:
+        if any(all(gap.get(k) == v for k, v in c.items()) for c in cubes):
+            continue
+        cube = dict(gap)
+        for name in sorted(terms):
+            trial = {k: v for k, v in cube.items() if k != name}
+            if trial and all_missing(trial):
+                cube = trial
+        cubes.append(cube)
+    return cubes
 
 
 @dataclass(frozen=True)
@@ -220,13 +320,26 @@ class Arbiter:
 
     def __init__(self, config: ArbiterConfig | None = None) -> None:
         self.config = config if config is not None else ArbiterConfig()
-        self._ruled = sorted({b for r in self.config.rules for b in r.then})
+        rules = self.config.all_rules
+        self._ruled = sorted({b for r in rules for b in r.then})
         # Evaluated every control cycle (on each sensor reading): flatten the validated rule
         # base once into tuples, so a cycle does no label formatting or model attribute access.
         self._inputs = tuple((var, spec.source, spec) for var, spec in self.config.inputs.items())
         self._rules = tuple(
             (r.label, tuple(r.if_.items()), tuple(r.then.get(b, 0.0) for b in self._ruled))
-            for r in self.config.rules
+            for r in rules
+            if r.priority == 0
+        )
+        index = {b: i for i, b in enumerate(self._ruled)}
+        levels = sorted({r.priority for r in rules if r.priority > 0})
+        # per override level: (label, antecedent, ((behaviour index, activation), ...))
+        self._overrides = tuple(
+            tuple(
+                (r.label, tuple(r.if_.items()), tuple((index[b], a) for b, a in r.then.items()))
+                for r in rules
+                if r.priority == level
+            )
+            for level in levels
         )
         self._product = self.config.t_norm == "product"
 
@@ -258,10 +371,31 @@ class Arbiter:
                 sums[i] += w * a
         # With complementary terms and full coverage the strengths sum to 1; the division
         # keeps partial rule bases meaningful. No rule firing at all: everything off.
-        activations = {
-            b: (s / total if total > 0 else 0.0) for b, s in zip(self._ruled, sums, strict=True)
-        }
+        values = [s / total if total > 0 else 0.0 for s in sums]
+        for level in self._overrides:
+            # w = the strongest firing naming a behaviour; a_o = their weighted mean
+            peak = [0.0] * len(values)
+            num = [0.0] * len(values)
+            den = [0.0] * len(values)
+            for label, antecedent, sets in level:
+                w = self._strength(grades, antecedent)
+                strengths[label] = w
+                for i, a in sets:
+                    peak[i] = max(peak[i], w)
+                    num[i] += w * a
+                    den[i] += w
+            for i, d in enumerate(den):
+                if d > 0:
+                    values[i] = peak[i] * (num[i] / d) + (1.0 - peak[i]) * values[i]
+        activations = dict(zip(self._ruled, values, strict=True))
         return ArbiterResult(inputs, strengths, activations)
+
+    def _strength(
+        self, grades: Mapping[str, Mapping[str, float]], antecedent: Sequence[tuple[str, str]]
+    ) -> float:
+        # AND of the named inputs only: an input the rule does not name matches any value
+        mus = [grades[var][term] for var, term in antecedent]
+        return math.prod(mus) if self._product else min(mus, default=1.0)
 
     def activation(self, result: ArbiterResult, behaviour: str) -> float:
         """The activation of ``behaviour`` in ``result`` (``unruled_activation`` if unnamed)."""

@@ -12,7 +12,7 @@ Every problem becomes one :class:`~rovapp.errors.ConfigError` naming the file, t
 from __future__ import annotations
 
 import tomllib
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Annotated, Any, Literal
@@ -45,6 +45,7 @@ __all__ = [
     "link_is_loopback",
     "load_config",
     "parse_config",
+    "read_toml",
 ]
 
 #: Schema version of config.toml; bump with a migration when a key changes meaning.
@@ -222,24 +223,49 @@ def _model_at(model: type[BaseModel], loc: Sequence[int | str]) -> type[BaseMode
     return current if isinstance(current, type) and issubclass(current, BaseModel) else None
 
 
+#: Which layer (file or ``--set``) a key path came from (see :mod:`rovapp.config_layers`).
+SourceOf = Callable[[Sequence[str | int]], str]
+
+
 def format_validation_error(
-    file: str, exc: ValidationError, prefix: str = "", model: type[BaseModel] | None = None
+    file: str,
+    exc: ValidationError,
+    prefix: str = "",
+    model: type[BaseModel] | None = None,
+    source_of: SourceOf | None = None,
 ) -> ConfigError:
-    """Turn a pydantic error into one ConfigError: key path, bad value, what is allowed."""
+    """Turn a pydantic error into one ConfigError: key path, bad value, what is allowed.
+
+    With ``source_of`` (layered configs) each problem is charged to the layer that set the
+    key: the error names the first one's, and lines from another layer start with its name.
+    """
     lines = []
+    first: str | None = None
     for error in exc.errors():
         loc = [str(p) for p in error["loc"]]
         path = ".".join(filter(None, [prefix, *loc])) or "<top level>"
         owner = _model_at(model, error["loc"]) if model is not None else None
         allowed = _describe_allowed(error, owner)
-        if error["type"] == "missing":
-            lines.append(f"{path}: {allowed}")
+        section = model is not None and _model_at(model, [*error["loc"], ""]) is not None
+        if error["type"] == "missing" or (error["type"] == "value_error" and section):
+            # a check across a section's keys: the message names them, the section is no value
+            line = f"{path}: {allowed.removeprefix('value error, ')}"
         else:
-            lines.append(f"{path} = {error['input']!r}: {allowed}")
-    return ConfigError(file, "\n  ".join(lines))
+            line = f"{path} = {error['input']!r}: {allowed}"
+        if source_of is not None:
+            source = source_of([*filter(None, prefix.split(".")), *error["loc"]])
+            first = first or source
+            line = line if source == first else f"{source}: {line}"
+        lines.append(line)
+    return ConfigError(first or file, "\n  ".join(lines))
 
 
-def _read(path: Path) -> dict[str, Any]:
+def read_toml(path: Path) -> dict[str, Any]:
+    """One config file's TOML data.
+
+    Raises:
+        ConfigError: the file is missing, unreadable, not UTF-8 or not TOML.
+    """
     try:
         raw = path.read_bytes()
     except FileNotFoundError:
@@ -255,7 +281,11 @@ def _read(path: Path) -> dict[str, Any]:
 
 
 def _instances(
-    file: str, kind: PluginKind, table: Mapping[str, PluginSection], registry: PluginRegistry
+    file: str,
+    kind: PluginKind,
+    table: Mapping[str, PluginSection],
+    registry: PluginRegistry,
+    source_of: SourceOf | None,
 ) -> tuple[PluginInstance, ...]:
     out = []
     section = "sensors" if kind is PluginKind.SENSOR else "behaviours"
@@ -267,32 +297,41 @@ def _instances(
             info = registry.get(kind, plugin)
         except PluginError as exc:
             key = f"{section}.{name}.plugin" if raw.plugin else f"{section}.{name}"
-            raise ConfigError(file, f"{key} = {plugin!r}: {str(exc).split(': ', 1)[1]}") from None
+            where = source_of(key.split(".")) if source_of is not None else file
+            raise ConfigError(where, f"{key} = {plugin!r}: {str(exc).split(': ', 1)[1]}") from None
         try:
             config = info.config_model.model_validate(raw.model_extra or {})
         except ValidationError as exc:
             raise format_validation_error(
-                file, exc, f"{section}.{name}", info.config_model
+                file, exc, f"{section}.{name}", info.config_model, source_of
             ) from None
         out.append(PluginInstance(name, info, config))
     return tuple(out)
 
 
 def parse_config(
-    data: Mapping[str, Any], file: str, registry: PluginRegistry | None = None
+    data: Mapping[str, Any],
+    file: str,
+    registry: PluginRegistry | None = None,
+    *,
+    source_of: SourceOf | None = None,
 ) -> LoadedConfig:
-    """Validate already-parsed TOML data (``file`` is only used in messages)."""
+    """Validate already-parsed TOML data (``file`` is only used in messages).
+
+    ``source_of`` maps a key path to the layer that set it, for the messages of a layered
+    config (:func:`rovapp.config_layers.load_layered`); without it every message names ``file``.
+    """
     try:
         root = RovConfig.model_validate(data)
     except ValidationError as exc:
-        raise format_validation_error(file, exc, model=RovConfig) from None
-    _check_start_policy(file, root)
+        raise format_validation_error(file, exc, model=RovConfig, source_of=source_of) from None
+    _check_start_policy(source_of(["app", "start"]) if source_of else file, root)
     registry = registry if registry is not None else PluginRegistry.discover()
     return LoadedConfig(
         file,
         root,
-        _instances(file, PluginKind.SENSOR, root.sensors, registry),
-        _instances(file, PluginKind.BEHAVIOUR, root.behaviours, registry),
+        _instances(file, PluginKind.SENSOR, root.sensors, registry, source_of),
+        _instances(file, PluginKind.BEHAVIOUR, root.behaviours, registry, source_of),
     )
 
 
@@ -332,4 +371,4 @@ def load_config(path: str | Path, registry: PluginRegistry | None = None) -> Loa
         ConfigError: the file is missing, not TOML, or any value is invalid.
     """
     path = Path(path)
-    return parse_config(_read(path), str(path), registry)
+    return parse_config(read_toml(path), str(path), registry)

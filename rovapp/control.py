@@ -235,10 +235,14 @@ class ControlLoop:
         wake = Wakeup(self.clock)
         watch = self.bus.watch(self.trigger, wake.set) if self.trigger else None
         await self.prepare()
-        missing = self.arbiter.config.missing_combinations()
-        if missing:
-            # Legal (their activations fall back to the other rules), but usually a typo.
-            self.log.warning("rule base does not cover every combination", missing=missing)
+        advice = self.arbiter.config.coverage_warning()
+        if advice is not None:
+            # Legal (every ruled behaviour is off there), but seldom meant.
+            self.log.warning(
+                "rule base has gaps",
+                advice=advice,
+                missing=self.arbiter.config.missing_combinations(),
+            )
         for behaviour in self.behaviours:
             behaviour.activate()
         ready.set()

@@ -9,7 +9,7 @@ FIXTURES = Path(__file__).parent / "fixtures"
 PLUGIN_DIST = FIXTURES / "plugindist"
 DUP_DIST = FIXTURES / "dupdist"
 #: ``python -c SIM_MAIN CONFIG`` runs ``rovapp sim --config CONFIG`` in a child process.
-SIM_MAIN = "import argparse, sys; from rovapp.commands.sim import run; sys.exit(run(argparse.Namespace(file=sys.argv[1])))"  # noqa: E501
+SIM_MAIN = "import argparse, sys; from rovapp.commands.sim import run; sys.exit(run(argparse.Namespace(files=[sys.argv[1]])))"  # noqa: E501
 
 
 def dist_entry_points(*paths: Path) -> list[EntryPoint]:

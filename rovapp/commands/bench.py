@@ -5,9 +5,10 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+import tempfile
+from pathlib import Path
 
-from rovapp.commands._common import add_config_argument, config_path
-from rovapp.errors import UsageError
+from rovapp.commands._common import add_config_argument, config_spec, load_from_args
 
 __all__ = ["register", "run"]
 
@@ -66,16 +67,28 @@ def _command_line(args: argparse.Namespace) -> str:
 
 def run(args: argparse.Namespace) -> int:
     """Handler of ``rovapp bench``: run the suite, print it, 1 if a section errored."""
+    from rovapp.commands.config import to_toml
+    from rovapp.logs import configure_logging
+
+    layers = load_from_args(args)  # a bad config or overlay: exit 2 before anything runs
+    spec = config_spec(args)
+    # The in-process sections run the app: keep its log lines out of the figures.
+    configure_logging("error", "json")
+    with tempfile.TemporaryDirectory(prefix="rovapp-bench-") as tmp:
+        if len(layers.layered.layers) == 1 and spec.files:
+            path = spec.files[0]
+        else:
+            # The suite reads one file (and hands it to `rovapp run` / `rovapp sim`): the
+            # merged layers, written out.
+            path = Path(tmp) / "merged-config.toml"
+            path.write_text(to_toml(layers.layered.data), encoding="utf-8")
+        return _run_suite(args, path)
+
+
+def _run_suite(args: argparse.Namespace, path: Path) -> int:
     from rovapp.bench.common import finite_json
     from rovapp.bench.report import render_markdown, render_text
     from rovapp.bench.suite import run_suite
-    from rovapp.logs import configure_logging
-
-    path = config_path(args)
-    if not path.exists():
-        raise UsageError(f"config file {path} not found (run from the repository or pass --config)")
-    # The in-process sections run the app: keep its log lines out of the figures.
-    configure_logging("error", "json")
 
     def progress(name: str) -> None:
         print(f"rovapp bench: {name} ...", file=sys.stderr, flush=True)

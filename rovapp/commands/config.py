@@ -1,4 +1,8 @@
-"""``rovapp config check FILE`` and ``rovapp config show [FILE]``."""
+"""``rovapp config check [FILE...]`` and ``rovapp config show [FILE...]``.
+
+Both take the config layers every command takes (several files, ``--config-dir``, ``--set``;
+see :mod:`rovapp.config_layers`) and validate the merged result.
+"""
 
 from __future__ import annotations
 
@@ -7,12 +11,9 @@ import json
 import sys
 from typing import Any
 
-from pydantic import BaseModel
+from rovapp.commands._common import add_config_argument, load_from_args
 
-from rovapp.commands._common import add_config_argument, config_path
-from rovapp.errors import UsageError
-
-__all__ = ["commented_toml", "register", "to_toml"]
+__all__ = ["register", "to_toml"]
 
 
 def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -21,96 +22,83 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         "config", help="validate or print the configuration", description=__doc__
     )
     actions = parser.add_subparsers(dest="action", metavar="ACTION", required=True)
-    check = actions.add_parser("check", help="validate FILE; exit 0 if valid, 2 with the problem")
-    check.add_argument("file", metavar="FILE", help="config file to validate")
+    check = actions.add_parser(
+        "check",
+        help="validate the merged config; exit 0 if valid, 2 with the problem",
+        description="Validate FILE (and its overlays) as `rovapp run` would; print a warning "
+        "for rule-base combinations no arbiter rule covers.",
+    )
+    add_config_argument(check, positional=True)
     check.set_defaults(handler=_check)
-    show = actions.add_parser("show", help="print the effective config, defaults filled in")
+    show = actions.add_parser(
+        "show",
+        help="print the effective config: defaults filled in, each value's source",
+        description="Print the merged configuration with every default filled in, as TOML "
+        "(itself a valid config). Each value's comment names the layer that set it: a file, "
+        "a --set, or `default`.",
+    )
     add_config_argument(show, positional=True)
-    show.add_argument("--json", action="store_true", help="print JSON instead of TOML")
+    show.add_argument(
+        "--json", action="store_true", help="print the values as JSON (no sources, no rules)"
+    )
+    show.add_argument(
+        "--describe",
+        action="store_true",
+        help="add each field's description and rule (bounds, allowed values) to its comment",
+    )
     show.add_argument(
         "--section",
         metavar="NAME",
-        help="print only this top-level section (e.g. sim), as commented TOML",
+        help="print only this section, described (e.g. sim, behaviours, sim.endpoints, "
+        "behaviours.depth); a wrong name lists the valid ones",
     )
     show.set_defaults(handler=_show)
 
 
 def _check(args: argparse.Namespace) -> int:
-    from rovapp.config import load_config
-
-    loaded = load_config(args.file)
-    print(f"{loaded.path}: ok ({len(loaded.sensors)} sensors, {len(loaded.behaviours)} behaviours)")
+    layers = load_from_args(args)
+    loaded = layers.loaded
+    advice = loaded.root.arbiter.coverage_warning()
+    if advice is not None:
+        print(
+            f"{layers.layered.source_of(['arbiter', 'rules'])}: warning: {advice}", file=sys.stderr
+        )
+    names = " + ".join(layers.layered.layers)
+    print(f"{names}: ok ({len(loaded.sensors)} sensors, {len(loaded.behaviours)} behaviours)")
     return 0
 
 
 def _show(args: argparse.Namespace) -> int:
-    from rovapp.config import load_config
+    from rovapp.config_describe import render
 
-    loaded = load_config(config_path(args))
-    if args.section:
-        section = getattr(loaded.root, args.section, None)
-        if not isinstance(section, BaseModel):
-            raise UsageError(f"--section {args.section}: not a top-level config section")
-        sys.stdout.write(commented_toml(section, args.section).lstrip("\n"))
-        return 0
-    effective = loaded.effective()
-    if args.json:
-        json.dump(effective, sys.stdout, indent=2)
+    layers = load_from_args(args)
+    if args.json and not args.section:
+        json.dump(layers.loaded.effective(), sys.stdout, indent=2)
         print()
-    else:
-        sys.stdout.write(to_toml(effective))
+        return 0
+    layered = layers.layered
+    text = render(
+        layers.loaded,
+        layered.origin,
+        layered.layers,
+        describe=args.describe or args.section is not None,
+        section=args.section,
+    )
+    sys.stdout.write(text)
     return 0
 
 
-def _toml_value(value: Any) -> str:
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, (int, float)):
-        return repr(value)
-    if isinstance(value, str):
-        return json.dumps(value)  # a JSON string is a valid TOML basic string
-    if isinstance(value, list):
-        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
-    if isinstance(value, dict):
-        return "{ " + ", ".join(f"{_key(k)} = {_toml_value(v)}" for k, v in value.items()) + " }"
-    if value is None:
-        return '""'
-    raise TypeError(type(value).__name__)
-
-
-def _key(key: str) -> str:
-    return key if key.replace("_", "").replace("-", "").isalnum() else json.dumps(key)
-
-
 def to_toml(data: dict[str, Any], prefix: str = "") -> str:
-    """Render nested dicts as TOML tables (enough for our config; no arrays of tables)."""
+    """Render nested dicts as TOML tables (arrays of tables as arrays of inline tables)."""
+    from rovapp.config_describe import toml_key, toml_value
+
     scalars = {k: v for k, v in data.items() if not isinstance(v, dict)}
     tables = {k: v for k, v in data.items() if isinstance(v, dict)}
     lines = []
     if prefix and (scalars or not tables):
         lines.append(f"\n[{prefix}]")
-    lines += [f"{_key(k)} = {_toml_value(v)}" for k, v in scalars.items() if v is not None]
+    lines += [f"{toml_key(k)} = {toml_value(v)}" for k, v in scalars.items() if v is not None]
     out = "\n".join(lines) + ("\n" if lines else "")
     for k, v in tables.items():
-        out += to_toml(v, f"{prefix}.{_key(k)}" if prefix else _key(k))
+        out += to_toml(v, f"{prefix}.{toml_key(k)}" if prefix else toml_key(k))
     return out
-
-
-def commented_toml(model: BaseModel, prefix: str) -> str:
-    """Render a config model as a TOML table with each field's description as a comment."""
-    scalars: list[str] = []
-    tables: list[str] = []
-    for name, field in type(model).model_fields.items():
-        value = getattr(model, name)
-        if isinstance(value, BaseModel):
-            tables.append(commented_toml(value, f"{prefix}.{name}"))
-            continue
-        dumped = model.model_dump(mode="json", include={name})[name]
-        if dumped is None:
-            continue  # TOML has no null: an omitted key means the default, None
-        line = f"{_key(name)} = {_toml_value(dumped)}"
-        if field.description:
-            line = f"{line:<40} # {field.description}"
-        scalars.append(line)
-    head = f"\n[{prefix}]\n" + "".join(f"{line}\n" for line in scalars)
-    return head + "".join(tables)

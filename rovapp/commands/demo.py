@@ -5,12 +5,14 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-import tomllib
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from rovapp.commands._common import add_config_argument, config_path
-from rovapp.errors import ConfigError, UsageError
+from rovapp.commands._common import add_config_argument, load_from_args
+from rovapp.errors import UsageError
+
+if TYPE_CHECKING:
+    from rovapp.config_layers import Layered
 
 __all__ = ["register"]
 
@@ -76,22 +78,9 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     parser.set_defaults(handler=_run)
 
 
-def _raw(path: Path) -> dict[str, Any]:
-    try:
-        return tomllib.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise ConfigError(
-            str(path), "file not found (run from the repository, or pass --config)"
-        ) from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ConfigError(str(path), f"cannot read: {exc}") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(str(path), f"invalid TOML: {exc}") from None
-
-
 def _variant(
     data: dict[str, Any],
-    path: Path,
+    layered: Layered,
     seed: int,
     direction: str | None,
     overrides: dict[str, Any],
@@ -109,7 +98,7 @@ def _variant(
     more |= overrides
     merged = variants.apply(data, more)
     merged.setdefault("app", {})["log_level"] = merged.get("app", {}).get("log_level", "warning")
-    return parse_config(merged, str(path))
+    return parse_config(merged, layered.main, source_of=layered.source_of)
 
 
 def _run(args: argparse.Namespace) -> int:
@@ -117,18 +106,16 @@ def _run(args: argparse.Namespace) -> int:
 
     if args.seed < 0:
         raise UsageError(f"--seed must be >= 0, got {args.seed}")
-    path = config_path(args)
-    data = _raw(path)
     if args.autopilot is not None:
-        data.setdefault("sim", {})["autopilot"] = args.autopilot
-    from rovapp.config import parse_config
-
-    # the file as written must be valid before any variant of it
-    written = parse_config(data, str(path))
-    configure_logging("warning", written.root.app.log_format)
+        args.sets = [*args.sets, f"sim.autopilot={args.autopilot}"]
+    # the layers as written must be valid before any variant of them
+    written = load_from_args(args)
+    layered = written.layered
+    data = layered.data
+    configure_logging("warning", written.loaded.root.app.log_format)
     if args.compare:
-        return _compare(args, path, data)
-    loaded = _variant(data, path, args.seed, args.direction, {}, obstacle=args.obstacle)
+        return _compare(args, layered)
+    loaded = _variant(data, layered, args.seed, args.direction, {}, obstacle=args.obstacle)
     summary, trace = _run_one(loaded, args.max_sim_s)
     if args.out is not None:
         from rovapp.demo.plots import write_plots
@@ -190,10 +177,11 @@ def _print_summary(s: dict[str, Any]) -> None:
     print("\n".join(lines))
 
 
-def _compare(args: argparse.Namespace, path: Path, data: dict[str, Any]) -> int:
+def _compare(args: argparse.Namespace, layered: Layered) -> int:
     from rovapp.demo import variants
     from rovapp.demo.compare import aggregate, format_table
 
+    data = layered.data
     rows = []
     for kind in variants.CONTROLLER_KINDS:
         for label, level in variants.NOISE_LEVELS.items():
@@ -203,7 +191,7 @@ def _compare(args: argparse.Namespace, path: Path, data: dict[str, Any]) -> int:
                     level, data
                 )
                 loaded = _variant(
-                    data, path, seed, args.direction, overrides, obstacle=args.obstacle
+                    data, layered, seed, args.direction, overrides, obstacle=args.obstacle
                 )
                 summary, _ = _run_one(loaded, args.max_sim_s)
                 runs.append(summary)

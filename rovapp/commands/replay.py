@@ -9,7 +9,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from rovapp.commands._common import add_config_argument, config_path
+from rovapp.commands._common import add_config_argument, load_from_args
 
 __all__ = ["register", "run"]
 
@@ -51,12 +51,11 @@ def _navigation(root: Any) -> Any:
 async def _replay(args: argparse.Namespace) -> dict[str, Any]:
     from rovapp.bus import Bus
     from rovapp.clock import VirtualClock
-    from rovapp.config import load_config
     from rovapp.control import ControlLoop
     from rovapp.messages import Topics
     from rovapp.ops.replay import compare_decisions, read_recording, replay_decisions
 
-    loaded = load_config(config_path(args))
+    loaded = load_from_args(args).loaded
     items = await asyncio.to_thread(lambda: list(read_recording(args.recordings)))
     recorded = [i.message for i in items if i.topic is Topics.ARBITER_DEBUG]
     start = recorded[0].stamp if recorded else (items[0].time if items else 0.0)

@@ -8,7 +8,7 @@ import os
 import signal
 from collections.abc import Mapping
 
-from rovapp.commands._common import add_config_argument, config_path
+from rovapp.commands._common import add_config_argument, load_from_args
 
 __all__ = ["check_service_start", "register"]
 
@@ -28,7 +28,6 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from rovapp.config import load_config
     from rovapp.errors import RovappError
     from rovapp.logs import configure_logging, get_logger
 
@@ -36,8 +35,10 @@ def _run(args: argparse.Namespace) -> int:
     # as the one `failed` line (JSON for journald, console on a terminal) with its exit code.
     configure_logging(cache=False)
     try:
-        loaded = load_config(config_path(args))
-        check_service_start(loaded.path, loaded.root.app.start, os.environ)
+        layers = load_from_args(args)
+        loaded = layers.loaded
+        where = layers.layered.source_of(["app", "start"])
+        check_service_start(where, loaded.root.app.start, os.environ)
         configure_logging(loaded.root.app.log_level, loaded.root.app.log_format)
         return asyncio.run(_serve(loaded))
     except RovappError as exc:

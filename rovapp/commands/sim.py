@@ -10,6 +10,7 @@ from collections.abc import Coroutine
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from rovapp.commands._common import add_config_argument, config_spec, load_from_args
 from rovapp.errors import ConfigError
 
 if TYPE_CHECKING:
@@ -30,14 +31,8 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         "`rovapp run` and other clients talk to it as to the vehicle. Stops on SIGINT or "
         "SIGTERM with exit status 0; 2 on a bad config or a port that cannot be bound.",
     )
-    parser.add_argument(
-        "--config",
-        "-c",
-        dest="file",
-        default=None,
-        metavar="FILE",
-        help="config file whose [sim] table (and [sim.endpoints]) to use; defaults otherwise",
-    )
+    # the [sim] table (and [sim.endpoints]) of the config; the defaults without one
+    add_config_argument(parser, default=False)
     parser.add_argument(
         "--autopilot",
         choices=("emulator", "sitl"),
@@ -67,11 +62,18 @@ def read_sim_config(path: Path | None) -> tuple[SimConfig, EndpointsConfig]:
 
 def run(args: argparse.Namespace) -> int:
     """Handler of ``rovapp sim``: serve until SIGINT/SIGTERM, then exit 0."""
-    path = Path(args.file) if getattr(args, "file", None) else None
-    config, endpoints = read_sim_config(path)
+    spec = config_spec(args)
+    config: SimConfig
+    if spec.files or spec.sets or spec.directory is not None:
+        layers = load_from_args(args)
+        section = layers.loaded.root.sim
+        config, endpoints, file = section, section.endpoints, layers.layered.main
+    else:
+        config, endpoints = read_sim_config(None)
+        file = "[sim.sitl]"
     autopilot = getattr(args, "autopilot", None) or getattr(config, "autopilot", "emulator")
     if autopilot == "sitl":
-        return asyncio.run(_serve_sitl(config, endpoints, str(path or "[sim.sitl]")))
+        return asyncio.run(_serve_sitl(config, endpoints, file))
     return asyncio.run(_serve(config, endpoints))
 
 

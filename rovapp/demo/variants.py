@@ -130,9 +130,11 @@ def obstacle_overrides(data: Mapping[str, Any], *, avoid: bool = True) -> dict[s
     served on ``sim.endpoints.ping1d_forward_port``), a second Ping1D driver
     ``[sensors.ping1d_forward]`` publishing on ``sensors.ping1d_forward``, the
     ``[behaviours.obstacle]`` table of the ``obstacle_avoidance`` plugin
-    (plugins/rovapp-obstacle-avoidance), and the rule base extended with an ``obstacle`` input:
-    every rule of ``data`` twice, as is when the path is clear, and with the depth and cruise
-    behaviours off and ``obstacle`` owning heave and surge when it is near.
+    (plugins/rovapp-obstacle-avoidance), and the rule base of ``data`` unchanged but for an
+    ``obstacle`` input and one override rule (``[[arbiter.extra_rules.obstacle]]``): obstacle
+    near switches the depth and cruise behaviours off, so the plugin owns heave and surge (the
+    table's rules do not name the new input, so they hold whatever it is). The plugin is named
+    by no rule: it keeps ``unruled_activation`` and watches all the time.
 
     Args:
         data: the raw config data the overrides will be applied to.
@@ -183,16 +185,12 @@ def obstacle_overrides(data: Mapping[str, Any], *, avoid: bool = True) -> dict[s
         "full": 0.7,
         "absolute": True,
     }
-    rules: list[dict[str, Any]] = []
-    for rule in arbiter.rules:
-        clear = {**rule.then, "obstacle": 1.0}
-        near = {**rule.then, "obstacle": 1.0, "depth": 0.0, "cruise": 0.0}
-        rules.append({"if": {**rule.if_, "obstacle": "clear"}, "then": clear})
-        rules.append({"if": {**rule.if_, "obstacle": "near"}, "then": near})
+    # the override, as a plugin's overlay adds it: its own group, the table left alone
+    override = {"if": {"obstacle": "near"}, "then": {"depth": 0.0, "cruise": 0.0}, "priority": 1}
     return {
         **world,
         "sensors.ping1d_forward": driver,
         "behaviours.obstacle": {"plugin": "obstacle_avoidance", "enabled": True},
         "arbiter.inputs": inputs,
-        "arbiter.rules": rules,
+        "arbiter.extra_rules.obstacle": [override],
     }

@@ -7,7 +7,8 @@ One run brings the machine to the wanted state and does only what is missing or 
    reinstalled only when the source's fingerprint changed (that is the upgrade path);
 3. ``/etc/rovapp/config.toml`` from the source's ``config.toml`` **only if absent**: an existing
    config is never touched; when the shipped default differs from it, the default is written next
-   to it as ``config.toml.dist`` for comparison;
+   to it as ``config.toml.dist`` for comparison; and the drop-in directory
+   ``/etc/rovapp/config.d`` (overlays the unit's ``--config-dir`` reads in name order), if absent;
 4. the unit ``/etc/systemd/system/rovapp.service`` (replaced when it differs), enabled, and on an
    upgrade the running service restarted (``systemctl try-restart``), unless told not to;
 5. ``/usr/local/bin/rovapp`` linked to the venv's CLI (for ``rovapp status``), and the docs the
@@ -115,6 +116,18 @@ class Installer:
             tmp.write_bytes(data)
             tmp.chmod(mode)
             os.replace(tmp, path)  # atomic: a half-written unit or config never exists
+        return True
+
+    def _directory(self, target: PurePosixPath, mode: int, why: str) -> bool:
+        """Create the directory ``target`` unless it exists (its contents are never touched)."""
+        path = self._path(target)
+        if path.is_dir():
+            self.report.changes.append(Change("keep", str(target)))
+            return False
+        self.report.changes.append(Change("create", str(target), why))
+        if not self.dry_run:
+            path.mkdir(parents=True)
+            path.chmod(mode)
         return True
 
     def _symlink(self, target: PurePosixPath, points_to: PurePosixPath, why: str = "") -> bool:
@@ -251,6 +264,8 @@ class Installer:
         lay = self.layout
         shipped = self.source.config.read_bytes()
         path = self._path(lay.config)
+        if self._directory(lay.drop_in_dir, 0o750, "drop-in overlays (*.toml, read by name)"):
+            self._command(["chown", f"root:{lay.group}", str(lay.drop_in_dir)], "service reads it")
         if not path.exists():
             self._write(lay.config, shipped, 0o640, "no config yet")
             self._command(["chown", f"root:{lay.group}", str(lay.config)], "service reads it")
@@ -293,7 +308,11 @@ class Installer:
         lay = self.layout
         # before anything changes: the config the service will run with starts for an operator
         installed = self._path(lay.config)
-        note = _check_start(installed if installed.exists() else self.source.config)
+        drop_ins = self._path(lay.drop_in_dir)
+        note = _check_start(
+            installed if installed.exists() else self.source.config,
+            sorted(drop_ins.glob("*.toml")) if drop_ins.is_dir() else [],
+        )
         if note is not None:
             self.report.notes.append(note)
         self._accounts()
@@ -309,24 +328,30 @@ class Installer:
         return self.report
 
 
-def _check_start(config: Path) -> str | None:
+def _check_start(config: Path, drop_ins: Sequence[Path] = ()) -> str | None:
     """The installed service starts only with ``[app] start = "operator"``.
 
+    The config and its drop-ins are read in the service's order; the last ``start`` wins.
+
     Returns:
-        A note when the file cannot be read as TOML (the service's own config check will say
+        A note when a file cannot be read as TOML (the service's own config check will say
         what is wrong with it; the installer never touches an existing config).
 
     Raises:
         UsageError: the config asks for ``"immediate"``.
     """
-    try:
-        data = tomllib.loads(config.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
-        return f"{config}: not checked for [app] start (not readable as TOML: {exc})"
-    start = data.get("app", {}).get("start", "operator")
+    start, where = "operator", config
+    for path in (config, *sorted(drop_ins, key=lambda p: p.name)):
+        try:
+            data = tomllib.loads(path.read_text(encoding="utf-8"))
+        except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
+            return f"{path}: not checked for [app] start (not readable as TOML: {exc})"
+        app = data.get("app", {})
+        if isinstance(app, dict) and "start" in app:
+            start, where = app["start"], path
     if start != "operator":
         msg = (
-            f"{config}: app.start = {start!r}: the installed service arms only on an operator "
+            f"{where}: app.start = {start!r}: the installed service arms only on an operator "
             'START; set start = "operator" (immediate is for the simulator and tests)'
         )
         raise UsageError(msg)

@@ -57,6 +57,11 @@ class InstallLayout:
         return PurePosixPath(self.config_dir) / "config.toml"
 
     @property
+    def drop_in_dir(self) -> PurePosixPath:
+        """The service's drop-in directory: ``*.toml`` overlays read after the config, by name."""
+        return PurePosixPath(self.config_dir) / "config.d"
+
+    @property
     def unit(self) -> PurePosixPath:
         """The installed unit file."""
         return PurePosixPath(self.unit_dir) / self.unit_name

@@ -109,7 +109,7 @@ def test_replay_command_reports_identical_then_a_divergence(
     same = tmp_path / "same.toml"
     same.write_text("".join(f"[behaviours.{name}]\n" for name in BEHAVIOURS))
     args = argparse.Namespace(
-        recordings=_segments(tmp_path / "rec"), file=str(same), json=True, expect_identical=True
+        recordings=_segments(tmp_path / "rec"), files=[str(same)], json=True, expect_identical=True
     )
     assert replay.run(args) == 0
     out = capsys.readouterr().out
@@ -118,6 +118,6 @@ def test_replay_command_reports_identical_then_a_divergence(
 
     slower = tmp_path / "slower.toml"
     slower.write_text("[app]\ncontrol_rate_hz = 10.0\n" + same.read_text())
-    args.file, args.json = str(slower), False
+    args.files, args.json = [str(slower)], False
     assert replay.run(args) == 1
     assert "cycles differ; first at cycle" in capsys.readouterr().out

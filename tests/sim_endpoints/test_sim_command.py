@@ -106,4 +106,4 @@ def test_sim_command_registers_with_help() -> None:
     parser = argparse.ArgumentParser(prog="rovapp")
     register(parser.add_subparsers())
     args = parser.parse_args(["sim", "--config", "x.toml"])
-    assert args.file == "x.toml" and callable(args.handler)
+    assert args.files == ["x.toml"] and callable(args.handler)
