@@ -322,3 +322,15 @@ def test_config_show_section_plugins_and_wrong_sections(
     message = _error(capsys, "config", "show", str(SHIPPED), "--section", "behaviour")
     assert "--section behaviour: no such section; sections: app, vehicle, ops, sim" in message
     assert "behaviours" in message
+
+
+def test_the_service_ends_with_one_failed_line_naming_the_bad_drop_in(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    d = tmp_path / "config.d"
+    bad = write(d, "50-plugin.toml", "[behaviours.depth]\nmax_age_s = 0\n")
+    assert main(["run", "-c", str(SHIPPED), "--config-dir", str(d)]) == 2
+    err = capsys.readouterr().err
+    assert "Traceback" not in err
+    (line,) = [x for x in err.splitlines() if "failed" in x]
+    assert f"{bad}: behaviours.depth.max_age_s = 0: allowed: greater than 0" in line

@@ -172,3 +172,37 @@ def test_rovapp_run_under_systemd_refuses_immediate() -> None:
     check_service_start("c.toml", "operator", {"INVOCATION_ID": "abc"})
     with pytest.raises(ConfigError, match="refused under systemd"):
         check_service_start("c.toml", "immediate", {"INVOCATION_ID": "abc"})
+
+
+def test_the_unit_reads_the_config_and_the_drop_ins_the_installer_lays_out(
+    source: Path, root: Path
+) -> None:
+    from rovapp.ops.install import InstallLayout
+
+    layout = InstallLayout()
+    unit = (REPO / "systemd" / "rovapp.service").read_text(encoding="utf-8")
+    exec_start = next(line for line in unit.splitlines() if line.startswith("ExecStart="))
+    argv = exec_start.removeprefix("ExecStart=").split()
+    assert argv[argv.index("--config") + 1] == str(layout.config)
+    assert argv[argv.index("--config-dir") + 1] == str(layout.drop_in_dir)
+    assert f"Environment=ROVAPP_CONFIG_DIR={layout.drop_in_dir}" in unit
+    report = _install(source, root).report
+    drop_ins = root / str(layout.drop_in_dir).lstrip("/")
+    assert drop_ins.is_dir() and drop_ins.stat().st_mode & 0o777 == 0o750
+    assert ["chown", "root:rovapp", str(layout.drop_in_dir)] in report.commands
+    # an operator's overlay stays; a second run changes nothing
+    (drop_ins / "50-tuning.toml").write_text('[app]\nlog_level = "debug"\n')
+    again = _install(source, root).report
+    assert not again.changed and again.commands == []
+    assert (drop_ins / "50-tuning.toml").read_text() == '[app]\nlog_level = "debug"\n'
+
+
+def test_a_drop_in_that_starts_immediately_is_refused(source: Path, root: Path) -> None:
+    _install(source, root)
+    drop_ins = root / "etc/rovapp/config.d"
+    (drop_ins / "10-sim.toml").write_text('[app]\nstart = "immediate"\n')
+    with pytest.raises(UsageError, match=r"10-sim\.toml: app\.start = 'immediate'"):
+        _install(source, root)
+    # a later drop-in setting it back is what the service runs with: accepted
+    (drop_ins / "20-back.toml").write_text('[app]\nstart = "operator"\n')
+    _install(source, root)

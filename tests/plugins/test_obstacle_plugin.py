@@ -12,11 +12,13 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
+from pathlib import Path
 from typing import Any
 
 import pytest
 
 from rovapp.config import parse_config
+from rovapp.config_layers import ConfigSpec, load_layered
 from rovapp.demo import variants
 from rovapp.demo.lockstep import run_lockstep
 from rovapp.sim.runner import SimRunner
@@ -73,3 +75,24 @@ async def test_climbs_over_the_box_only_with_the_plugin(
         # ... and never over it: near the box it stays below the box's top (the mission may
         # then take the box's face for a corner and turn along it, which is no avoidance).
         assert min(depths_near_box) > variants.OBSTACLE_TOP_M
+
+
+def test_the_plugins_overlay_file_enables_what_the_demo_variant_runs(
+    shipped_config: dict[str, Any],
+) -> None:
+    repo = Path(__file__).resolve().parents[2]
+    overlay = repo / "plugins" / "rovapp-obstacle-avoidance" / "obstacle.toml"
+    layered = load_layered(ConfigSpec((repo / "config.toml", overlay)))
+    variant = parse_config(
+        variants.apply(shipped_config, variants.obstacle_overrides(shipped_config)), "config.toml"
+    )
+    assert layered.loaded.root.arbiter == variant.root.arbiter
+    assert layered.layered.set_by(["arbiter", "extra_rules", "obstacle"]) == str(overlay)
+    assert layered.layered.set_by(["arbiter", "rules"]) == str(repo / "config.toml")
+    mine = {i.name: i for i in layered.loaded.behaviours}["obstacle"]
+    theirs = {i.name: i for i in variant.behaviours}["obstacle"]
+    assert (mine.info.name, mine.config) == (theirs.info.name, theirs.config)
+    fwd = {i.name: i for i in layered.loaded.sensors}["ping1d_forward"].config
+    want = {i.name: i for i in variant.sensors}["ping1d_forward"].config
+    for key in ("connect", "topic"):
+        assert getattr(fwd, key) == getattr(want, key)
