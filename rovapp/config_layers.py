@@ -206,6 +206,14 @@ def _merge_into(
             merged.origins[path] = source
 
 
+@dataclass(frozen=True)
+class LoadedLayers:
+    """A validated layered configuration and where each of its values came from."""
+
+    loaded: LoadedConfig
+    layered: Layered
+
+
 def load_layered(spec: ConfigSpec, registry: PluginRegistry | None = None) -> LoadedLayers:
     """Read, merge and validate the layers of ``spec``.
 
@@ -215,11 +223,3 @@ def load_layered(spec: ConfigSpec, registry: PluginRegistry | None = None) -> Lo
     layered = merge_layers(read_layers(spec))
     loaded = parse_config(layered.data, layered.main, registry, source_of=layered.source_of)
     return LoadedLayers(loaded, layered)
-
-
-@dataclass(frozen=True)
-class LoadedLayers:
-    """A validated layered configuration and where each of its values came from."""
-
-    loaded: LoadedConfig
-    layered: Layered
