@@ -13,7 +13,7 @@ Service keys understood here (everything else is handed to the plugins unchanged
 from __future__ import annotations
 
 import asyncio
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 from rovapp.app import AppParts, Service, build_plugins
@@ -96,12 +96,19 @@ class AutopilotSetup:
         await asyncio.Event().wait()  # idle until the app cancels the vehicle stage
 
 
+def behaviour_telemetry(factory: type[Any]) -> tuple[str, ...]:
+    """The autopilot messages a behaviour class reads (``telemetry_read``, the SDK's)."""
+    names = getattr(factory, "telemetry_read", ())
+    return tuple(str(n) for n in names) if isinstance(names, tuple | list) else ()
+
+
 def with_telemetry_read(
     vehicle: VehicleConfig,
     sensors: list[Any],
     *,
     supervised: bool,
     rc_channels_hz: float | None = None,
+    behaviours: Sequence[str] = (),
 ) -> VehicleConfig:
     """``vehicle`` with every telemetry name the app itself reads added to ``telemetry``.
 
@@ -109,11 +116,13 @@ def with_telemetry_read(
     (``[sensors.*] message``), the supervisor's (SYS_STATUS for the leak check,
     SERVO_OUTPUT_RAW and ATTITUDE for the dead-thruster detector) and the lifecycle's
     (RC_CHANNELS for the pilot-takeover watch, ATTITUDE's boot clock) must never be left out
-    by a trimmed list, so they are appended to the user's, in that order. With
+    by a trimmed list, so they are appended to the user's, in that order, as are the
+    ``behaviours``' (their classes' ``telemetry_read``, :class:`rovapp.sdk.Behaviour`). With
     ``rc_channels_hz``, RC_CHANNELS is also requested at least that fast (ArduSub's default,
     2 Hz, would make a takeover take seconds).
     """
     read = [n for s in sensors if isinstance(s, TelemetryDriver) for n in sorted(s.names)]
+    read += behaviours
     if supervised:
         read += sorted(SUPERVISOR_TELEMETRY)
     update: dict[str, Any] = {}
@@ -156,6 +165,7 @@ def build_parts(
             sensors,
             supervised=root.safety.enabled,
             rc_channels_hz=takeover.rc_channels_hz if takeover.enabled else None,
+            behaviours=[n for b in config.behaviours for n in behaviour_telemetry(b.info.factory)],
         ),
         bus,
         clock,

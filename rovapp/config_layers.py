@@ -23,6 +23,7 @@ from typing import Any
 
 from rovapp.config import LoadedConfig, parse_config, read_toml
 from rovapp.errors import ConfigError
+from rovapp.packaged import resolve_path
 from rovapp.plugins import PluginRegistry
 
 __all__ = [
@@ -116,7 +117,8 @@ def read_layers(spec: ConfigSpec) -> list[Layer]:
     paths = list(spec.files)
     if spec.directory is not None:
         paths += drop_in_files(spec.directory)
-    layers = [Layer(str(p), read_toml(p)) for p in paths]
+    # package:config.toml and the like: a file shipped in rovapp/data (rovapp.packaged)
+    layers = [Layer(str(p), read_toml(resolve_path(str(p)))) for p in paths]
     return layers + [parse_set(s) for s in spec.sets]
 
 

@@ -17,7 +17,6 @@ import importlib
 import math
 from collections import deque
 from collections.abc import Callable
-from importlib import resources
 from pathlib import Path
 from typing import Any, Protocol, runtime_checkable
 
@@ -30,6 +29,7 @@ from rovapp.behaviours.geometric import GeometricContourModel
 from rovapp.errors import PluginError
 from rovapp.messages import BehaviourCommand, ContourClass, SonarScan, Topics
 from rovapp.models import StrictModel
+from rovapp.packaged import resolve_path
 from rovapp.plugins import Lifecycle, PluginContext
 
 __all__ = ["ContourBehaviour", "ContourConfig", "ScanModel"]
@@ -76,16 +76,13 @@ def _default_loader(path: Path) -> ScanModel:
     return model
 
 
-#: Prefix of a model shipped inside the package (``rovapp/data/``), e.g. the default
-#: ``package:contour-fit2felm.json``, trained on ``data/sonar_788.csv`` (see docs/classifier.md).
-PACKAGE_PREFIX = "package:"
-
-
 def resolve_model_path(model: str) -> Path:
-    """The file a ``model`` setting names: ``package:NAME`` is in rovapp's data folder."""
-    if model.startswith(PACKAGE_PREFIX):
-        return Path(str(resources.files("rovapp") / "data" / model.removeprefix(PACKAGE_PREFIX)))
-    return Path(model).expanduser()
+    """The file a ``model`` setting names (:func:`rovapp.packaged.resolve_path`).
+
+    ``package:NAME`` is in rovapp's data folder: the default ``package:contour-fit2felm.json``
+    was trained on ``data/sonar_788.csv`` (docs/classifier.md). Anything else is a path.
+    """
+    return resolve_path(model)
 
 
 class ContourBehaviour(BehaviourBase):
@@ -96,7 +93,7 @@ class ContourBehaviour(BehaviourBase):
 
     def __init__(self, config: ContourConfig, ctx: PluginContext) -> None:
         super().__init__(config, ctx)
-        self._sonar = self._subscribe(Topics.SONAR)
+        self._sonar = self.latest(Topics.SONAR)
         loader = ctx.services.get("model_loader")
         self._loader: Callable[[Path], ScanModel] = loader if callable(loader) else _default_loader
         self._model: ScanModel | None = None
@@ -134,8 +131,9 @@ class ContourBehaviour(BehaviourBase):
         self._corner_column = classes.index(1)
         self._model = model
 
-    def _reset(self) -> None:
-        super()._reset()
+    def reset(self) -> None:
+        """Forget the probability history too (a gap breaks the moving average)."""
+        super().reset()
         self._history.clear()
 
     def _features(self, scan: SonarScan) -> NDArray[np.float64] | None:
@@ -148,11 +146,12 @@ class ContourBehaviour(BehaviourBase):
             row.append(r)
         return np.asarray([row], dtype=np.float64)
 
-    def _compute(self, now: float) -> BehaviourCommand | None:
+    def compute(self, now: float) -> BehaviourCommand | None:
+        """Classify a new sonar scan and publish its contour class; commands no DOF."""
         cfg: ContourConfig = self.config
         if self._model is None:
             raise PluginError(self.name, "prepare() was not called before the first step")
-        scan = self._fresh(Topics.SONAR, self._sonar, now, cfg.max_age_s)
+        scan = self.fresh(Topics.SONAR, self._sonar, now, cfg.max_age_s)
         if scan is None:
             return None
         if scan.stamp != self._last_stamp:
@@ -167,7 +166,7 @@ class ContourBehaviour(BehaviourBase):
                 mean = sum(self._history) / len(self._history)
                 label = int(mean > cfg.threshold)
                 self.error = mean
-                self._ctx.bus.publish(
+                self.bus.publish(
                     Topics.CONTOUR,
                     ContourClass(scan.stamp, label, mean if label else 1.0 - mean, mean),
                 )
@@ -179,8 +178,8 @@ class ContourBehaviour(BehaviourBase):
         if self.state is not Lifecycle.ACTIVE:
             return None
         cfg: ContourConfig = self.config
-        if self._ctx.bus.is_stale(Topics.SONAR, cfg.max_age_s):
+        if self.bus.is_stale(Topics.SONAR, cfg.max_age_s):
             # A gap in the scans breaks the moving average, and the arbiter must not keep
             # reasoning on the last probability.
-            self._reset()
-        return self._compute(now)
+            self.reset()
+        return self.compute(now)

@@ -36,9 +36,10 @@ class CruiseBehaviour(BehaviourBase):
     def __init__(self, config: CruiseConfig, ctx: PluginContext) -> None:
         super().__init__(config, ctx)
 
-    def _compute(self, now: float) -> BehaviourCommand | None:
+    def compute(self, now: float) -> BehaviourCommand | None:
+        """Surge at the mission's speed, braking near the wall ahead."""
         cfg: CruiseConfig = self.config
-        bus = self._ctx.bus
+        bus = self.bus
         blind = bus.is_stale(Topics.PING1D, cfg.range_max_age_s) and bus.is_stale(
             Topics.SONAR, cfg.range_max_age_s
         )

@@ -39,11 +39,12 @@ class DepthBehaviour(BehaviourBase):
         super().__init__(config, ctx)
         self._controller = build_controller(config.controller)
         self._controllers = [self._controller]
-        self._depth = self._subscribe(Topics.DEPTH)
+        self._depth = self.latest(Topics.DEPTH)
 
-    def _compute(self, now: float) -> BehaviourCommand | None:
+    def compute(self, now: float) -> BehaviourCommand | None:
+        """Heave toward the mission's depth reference from a fresh depth reading."""
         cfg: DepthConfig = self.config
-        reading = self._fresh(Topics.DEPTH, self._depth, now, cfg.max_age_s)
+        reading = self.fresh(Topics.DEPTH, self._depth, now, cfg.max_age_s)
         if reading is None:
             return None
         depth = reading.depth_m

@@ -60,14 +60,14 @@ class EdgeBehaviour(BehaviourBase):
         super().__init__(config, ctx)
         self._controller = build_controller(config.controller)
         self._controllers = [self._controller]
-        self._ping = self._subscribe(Topics.PING1D)
-        self._sonar = self._subscribe(Topics.SONAR)
+        self._ping = self.latest(Topics.PING1D)
+        self._sonar = self.latest(Topics.SONAR)
         #: Which sensor the last step used: "ping1d", "sonar" or None.
         self.source: str | None = None
 
     def _distance(self, now: float) -> tuple[float, float] | None:
         cfg: EdgeConfig = self.config
-        ping = self._fresh(Topics.PING1D, self._ping, now, cfg.max_age_s)
+        ping = self.fresh(Topics.PING1D, self._ping, now, cfg.max_age_s)
         if (
             ping is not None
             and ping.confidence >= cfg.min_confidence
@@ -78,7 +78,7 @@ class EdgeBehaviour(BehaviourBase):
             return ping.distance_m, ping.stamp
         if not cfg.sonar_fallback:
             return None
-        scan = self._fresh(Topics.SONAR, self._sonar, now, cfg.sonar_max_age_s)
+        scan = self.fresh(Topics.SONAR, self._sonar, now, cfg.sonar_max_age_s)
         if scan is None:
             return None
         for angle, rng in zip(scan.angles_deg, scan.ranges_m, strict=True):
@@ -87,7 +87,8 @@ class EdgeBehaviour(BehaviourBase):
                 return rng - cfg.sonar_minus_ping_m, scan.stamp
         return None
 
-    def _compute(self, now: float) -> BehaviourCommand | None:
+    def compute(self, now: float) -> BehaviourCommand | None:
+        """Sway to hold the wall distance from a fresh Ping1D (or sonar) range."""
         cfg: EdgeConfig = self.config
         target = self.mission.wall_distance_m
         self.source = None

@@ -52,16 +52,17 @@ class HeadingBehaviour(BehaviourBase):
         super().__init__(config, ctx)
         self._controller = build_controller(config.controller)
         self._controllers = [self._controller]
-        self._heading = self._subscribe(Topics.HEADING)
-        self._sonar = self._subscribe(Topics.SONAR)
+        self._heading = self.latest(Topics.HEADING)
+        self._sonar = self.latest(Topics.SONAR)
         #: β_ref of the last step (degrees), for the mission and the debug record.
         self.reference_deg: float | None = None
         self._scan_stamp: float | None = None
         self._wall_ref: float | None = None
         self._wall_ref_stamp: float | None = None
 
-    def _reset(self) -> None:
-        super()._reset()
+    def reset(self) -> None:
+        """Forget the heading reference too."""
+        super().reset()
         self.reference_deg = None
         self._scan_stamp = None
         self._wall_ref = None
@@ -75,7 +76,7 @@ class HeadingBehaviour(BehaviourBase):
         moves, not how fast the heading loop reacts.
         """
         cfg: HeadingConfig = self.config
-        scan = self._fresh(Topics.SONAR, self._sonar, now, cfg.sonar_max_age_s)
+        scan = self.fresh(Topics.SONAR, self._sonar, now, cfg.sonar_max_age_s)
         if scan is None:
             return None
         if scan.stamp != self._scan_stamp:
@@ -104,13 +105,14 @@ class HeadingBehaviour(BehaviourBase):
     def _at_corner(self) -> bool:
         if not self.config.hold_at_corner:
             return False
-        contour = self._ctx.bus.last(Topics.CONTOUR)
-        fresh = not self._ctx.bus.is_stale(Topics.CONTOUR, self.config.sonar_max_age_s)
+        contour = self.bus.last(Topics.CONTOUR)
+        fresh = not self.bus.is_stale(Topics.CONTOUR, self.config.sonar_max_age_s)
         return contour is not None and fresh and contour.corner_probability > 0.5
 
-    def _compute(self, now: float) -> BehaviourCommand | None:
+    def compute(self, now: float) -> BehaviourCommand | None:
+        """Yaw toward the heading reference from a fresh compass reading."""
         cfg: HeadingConfig = self.config
-        heading = self._fresh(Topics.HEADING, self._heading, now, cfg.heading_max_age_s)
+        heading = self.fresh(Topics.HEADING, self._heading, now, cfg.heading_max_age_s)
         if heading is None:
             return None
         target = self.mission.heading_target_deg

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from typing import Annotated, Literal
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 __all__ = [
     "Bar30Config",
@@ -356,6 +356,51 @@ class SensorsConfig(_Frozen):
     bar30: Bar30Config = Field(default_factory=Bar30Config, description="Depth sensor.")
 
 
+class BatteryConfig(_Frozen):
+    """The vehicle's battery (``[sim.battery]``).
+
+    ``constant`` keeps ``[sim.vehicle] battery_voltage_v`` for ever, with the telemetry of a
+    vehicle without a current sensor (the paper's runs and the recorded contract). ``discharge``
+    draws the T200s' charted current (and ``hotel_current_a``) from a Li-ion pack of
+    ``cells`` × ``capacity_ah``; its voltage is the cells' open-circuit curve at the charge left
+    minus the internal resistance's drop, and the thrust curve follows it. ``profile`` scripts
+    the voltage (``profile``: time, volts pairs, linear between, held after the last) and still
+    counts the charge drawn.
+    """
+
+    model: Literal["constant", "discharge", "profile"] = Field(
+        default="constant", description="constant, discharge (drawn by thrust) or profile."
+    )
+    cells: int = Field(default=4, ge=1, le=12, description="Series cells (4S: BlueROV2).")
+    capacity_ah: float = Field(
+        default=18.0, gt=0.0, le=200.0, description="Capacity, Ah (Blue Robotics 18 Ah pack)."
+    )
+    initial_charge: float = Field(
+        default=1.0, ge=0.0, le=1.0, description="Charge at the start, fraction of capacity."
+    )
+    internal_resistance_ohm: float = Field(
+        default=0.05, ge=0.0, le=2.0, description="Pack, wiring and tether resistance, ohm."
+    )
+    hotel_current_a: float = Field(
+        default=0.8, ge=0.0, le=20.0, description="Electronics' draw (Pi, autopilot, sonars), A."
+    )
+    profile: tuple[tuple[Annotated[float, Field(ge=0.0)], Annotated[float, Field(gt=0.0)]], ...] = (
+        Field(default=(), description="(time s, volts) pairs for model = profile, times rising.")
+    )
+
+    @model_validator(mode="after")
+    def _profile_rules(self) -> BatteryConfig:
+        if self.model == "profile":
+            if not self.profile:
+                msg = "model = 'profile' needs profile = [[t_s, volts], ...] (at least one pair)"
+                raise ValueError(msg)
+            times = [t for t, _ in self.profile]
+            if times != sorted(times) or len(set(times)) != len(times):
+                msg = f"profile times must rise strictly, got {times}"
+                raise ValueError(msg)
+        return self
+
+
 class StartPose(_Frozen):
     """Pose the vehicle starts at (and is reset to)."""
 
@@ -375,6 +420,7 @@ class SimConfig(_Frozen):
     tank: TankConfig = Field(default_factory=TankConfig, description="Tank and water.")
     vehicle: VehicleConfig = Field(default_factory=VehicleConfig, description="BlueROV2 model.")
     sensors: SensorsConfig = Field(default_factory=SensorsConfig, description="Sensor models.")
+    battery: BatteryConfig = Field(default_factory=BatteryConfig, description="Battery model.")
     physics_rate_hz: float = Field(
         default=100.0, ge=20.0, le=2000.0, description="Native fixed physics step rate, Hz."
     )

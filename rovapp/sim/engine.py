@@ -10,12 +10,14 @@ more or less often, and a run is reproducible for a seed and a call sequence.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Sequence
 
 import numpy as np
 from numpy.typing import NDArray
 
+from rovapp.sim.battery import Battery, BatteryStatus
 from rovapp.sim.config import SimConfig, StartPose
 from rovapp.sim.dynamics import BodyState, Dynamics
 from rovapp.sim.sensor_models import (
@@ -31,6 +33,8 @@ from rovapp.sim.world import World
 
 __all__ = ["Simulation"]
 
+#: Voltage change that rebuilds the thrust curve (10 mV: well under the chart's resolution).
+_REVOLT_V = 0.01
 # Appending keeps the earlier streams' seeds: SeedSequence children depend on their index only.
 _STREAMS = ("ping1d", "ping360", "compass", "bar30", "spare", "ping1d_forward")
 
@@ -59,6 +63,11 @@ class Simulation:
             th.reversed_motors,
             (th.pwm_min_us, th.pwm_max_us),
         )
+        self.battery = Battery(config.battery, veh.battery_voltage_v)
+        # constant: nothing to step (the paper's runs stay bit-identical and as fast)
+        self._drains = config.battery.model != "constant"
+        if self._drains:
+            self.thrusters.voltage_v = self.battery.voltage_v
         seeds = np.random.SeedSequence(config.seed).spawn(len(_STREAMS))
         rngs = {name: np.random.default_rng(s) for name, s in zip(_STREAMS, seeds, strict=True)}
         sen = config.sensors
@@ -99,6 +108,13 @@ class Simulation:
     def battery_voltage(self, value: float) -> None:
         self.thrusters.voltage_v = float(value)
 
+    def battery_status(self) -> BatteryStatus:
+        """What the autopilot's power sense module reads (``[sim.battery]``)."""
+        status = self.battery.status()
+        if not self._drains:  # constant: the voltage the thrusters get (a test may have set it)
+            status = dataclasses.replace(status, voltage_v=self.thrusters.voltage_v)
+        return status
+
     def set_motor_pwm(self, pwm: Sequence[float]) -> None:
         """Command the six ESCs.
 
@@ -126,6 +142,10 @@ class Simulation:
         body, dyn, thr, world = self._body, self.dynamics, self.thrusters, self.world
         fric = self._friction
         for _ in range(n):
+            if self._drains:
+                volts = self.battery.step(dt, thr.pwm)
+                if abs(volts - thr.voltage_v) >= _REVOLT_V:  # a new thrust curve only when it moved
+                    thr.voltage_v = volts
             tau = thr.update(dt)
             prev = (body.x, body.y, body.z)
             dyn.step(body, tau, dt)

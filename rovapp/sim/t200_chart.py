@@ -8,7 +8,7 @@ so that interpolation gives the force along the thruster's positive axis directl
 
 from __future__ import annotations
 
-__all__ = ["PWM_START_US", "PWM_STEP_US", "THRUST_KGF_BY_VOLTAGE"]
+__all__ = ["PWM_START_US", "PWM_STEP_US", "THRUST_KGF_BY_VOLTAGE", "at_pwm", "at_voltage"]
 
 #: PWM of the first chart point, µs.
 PWM_START_US = 1100.0
@@ -134,3 +134,26 @@ THRUST_KGF_BY_VOLTAGE: dict[float, tuple[float, ...]] = {
     ),
 }
 # fmt: on
+
+
+def at_voltage(charts: dict[float, tuple[float, ...]], voltage_v: float) -> tuple[float, ...]:
+    """The chart for ``voltage_v``: the two nearest curves blended linearly, clamped outside."""
+    volts = sorted(charts)
+    v = min(max(voltage_v, volts[0]), volts[-1])
+    hi = next(i for i, x in enumerate(volts) if x >= v)
+    lo = max(hi - 1, 0)
+    a, b = charts[volts[lo]], charts[volts[hi]]
+    f = 0.0 if hi == lo else (v - volts[lo]) / (volts[hi] - volts[lo])
+    return tuple(x + f * (y - x) for x, y in zip(a, b, strict=True))
+
+
+def at_pwm(table: tuple[float, ...], pwm_us: float) -> float:
+    """A chart's value at ``pwm_us``: linear between its 4 µs points, held past either end."""
+    pos = (pwm_us - PWM_START_US) / PWM_STEP_US
+    last = len(table) - 1
+    if pos <= 0.0:
+        return table[0]
+    if pos >= last:
+        return table[last]
+    i = int(pos)
+    return table[i] + (pos - i) * (table[i + 1] - table[i])

@@ -13,7 +13,13 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 
-from rovapp.sim.t200_chart import PWM_START_US, PWM_STEP_US, THRUST_KGF_BY_VOLTAGE
+from rovapp.sim.t200_chart import (
+    PWM_START_US,
+    PWM_STEP_US,
+    THRUST_KGF_BY_VOLTAGE,
+    at_pwm,
+    at_voltage,
+)
 
 __all__ = [
     "KGF_TO_N",
@@ -71,27 +77,13 @@ class T200Curve:
     __slots__ = ("_last", "_table", "voltage_v")
 
     def __init__(self, voltage_v: float) -> None:
-        volts = sorted(THRUST_KGF_BY_VOLTAGE)
-        v = min(max(voltage_v, volts[0]), volts[-1])
-        hi = next(i for i, x in enumerate(volts) if x >= v)
-        lo = max(hi - 1, 0)
-        a, b = THRUST_KGF_BY_VOLTAGE[volts[lo]], THRUST_KGF_BY_VOLTAGE[volts[hi]]
-        f = 0.0 if hi == lo else (v - volts[lo]) / (volts[hi] - volts[lo])
         self.voltage_v = voltage_v
-        self._table = tuple(KGF_TO_N * (x + f * (y - x)) for x, y in zip(a, b, strict=True))
+        self._table = tuple(KGF_TO_N * x for x in at_voltage(THRUST_KGF_BY_VOLTAGE, voltage_v))
         self._last = len(self._table) - 1
 
     def thrust_n(self, pwm_us: float) -> float:
         """Steady-state thrust in newtons along the thruster's positive axis."""
-        pos = (pwm_us - PWM_START_US) / PWM_STEP_US
-        t = self._table
-        if pos <= 0.0:
-            return t[0]
-        if pos >= self._last:
-            return t[self._last]
-        i = int(pos)
-        f = pos - i
-        return t[i] + f * (t[i + 1] - t[i])
+        return at_pwm(self._table, pwm_us)
 
 
 class ThrusterBank:

@@ -140,12 +140,20 @@ def _decode_only(parser: Any, wanted: frozenset[int]) -> None:
 
 
 def numeric_fields(msg: Any) -> dict[str, float]:
-    """The numeric scalar fields of a decoded message (strings and arrays left out)."""
+    """The numeric fields of a decoded message; array items as ``name[i]``, strings left out.
+
+    BATTERY_STATUS.voltages becomes ``voltages[0]`` .. ``voltages[9]`` (mV; UINT16_MAX for a
+    cell not reported), so a plugin reads the pack's voltage without pymavlink.
+    """
     out: dict[str, float] = {}
     for name in msg.get_fieldnames():
         value = getattr(msg, name)
         if isinstance(value, int | float):  # bool is an int
             out[name] = float(value)
+        elif isinstance(value, list | tuple):
+            for i, item in enumerate(value):
+                if isinstance(item, int | float):
+                    out[f"{name}[{i}]"] = float(item)
     return out
 
 

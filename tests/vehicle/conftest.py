@@ -5,7 +5,7 @@ from __future__ import annotations
 import asyncio
 import gzip
 import json
-from collections.abc import AsyncIterator, Callable
+from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -15,6 +15,7 @@ import pytest
 
 from rovapp.bus import Bus
 from rovapp.clock import VirtualClock
+from rovapp.testing import advance_until as run_until  # noqa: F401 - the tests import it here
 from rovapp.vehicle import VehicleConfig, VehicleLink
 from rovapp.vehicle.fakes import FakeArduSub
 from rovapp.vehicle.transports import MemoryTransport, memory_pair
@@ -36,18 +37,6 @@ def received() -> list[dict[str, Any]]:
 @pytest.fixture(scope="session")
 def sent() -> list[dict[str, Any]]:
     return load_records("ardusub-sent-core.jsonl.gz")
-
-
-async def run_until(
-    clock: VirtualClock, done: Callable[[], bool], *, step: float = 0.05, limit: float = 30.0
-) -> float:
-    """Advance virtual time in ``step``s until ``done()``; returns the time it took."""
-    start = clock.now()
-    while not done():
-        if clock.now() - start > limit:
-            raise AssertionError(f"condition not reached within {limit} s of virtual time")
-        await clock.advance(step)
-    return clock.now() - start
 
 
 @dataclass

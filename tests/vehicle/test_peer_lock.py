@@ -307,7 +307,7 @@ PEER_ERRORS = [
     ),
     (
         'backend = "mavsdk"\npeer = "127.0.0.1:14551"',
-        ["vehicle = ", "the udpin peer lock cannot be kept"],
+        ["vehicle: ", "the udpin peer lock cannot be kept"],
     ),
     ("peer = 14551", ["vehicle.peer = 14551", "valid string"]),
 ]

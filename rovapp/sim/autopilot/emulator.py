@@ -393,6 +393,6 @@ class ArduSubEmulator:
             pressure_hpa=self._pressure_pa / 100.0,
             temperature_cdeg=round(self._temperature_c * 100),
             internal_pressure_hpa=self._ground_pa / 100.0,
-            battery_v=self._plant.battery_voltage,
+            battery=self._plant.battery_status(),
             truth=gt,
         )

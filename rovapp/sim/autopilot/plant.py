@@ -5,6 +5,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import Protocol
 
+from rovapp.sim.battery import BatteryStatus
 from rovapp.sim.state import Bar30Reading, GroundTruth, VehicleState
 
 __all__ = ["Plant"]
@@ -21,6 +22,10 @@ class Plant(Protocol):
     @property
     def battery_voltage(self) -> float:
         """Battery voltage in volts."""
+        ...
+
+    def battery_status(self) -> BatteryStatus:
+        """The battery as a power sense module reads it."""
         ...
 
     def set_motor_pwm(self, pwm: Sequence[float]) -> None:

@@ -7,6 +7,7 @@ from typing import Any, Final, NamedTuple
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
+from rovapp.sim.battery import BatteryStatus
 from rovapp.sim.state import GroundTruth
 
 __all__ = ["SITL_ORIGIN", "TelemetryContext", "autopilot_version", "build", "truth_label"]
@@ -48,7 +49,7 @@ class TelemetryContext(NamedTuple):
     pressure_hpa: float
     temperature_cdeg: int
     internal_pressure_hpa: float
-    battery_v: float
+    battery: BatteryStatus
     truth: GroundTruth | None
 
 
@@ -96,9 +97,9 @@ def build(msg_id: int, c: TelemetryContext) -> Any:
             _SENSORS_ENABLED[armed],
             _SENSORS_HEALTH[armed],
             0,
-            round(c.battery_v * 1000),
-            0,
-            100 - armed,
+            round(c.battery.voltage_v * 1000),
+            round(c.battery.current_a * 100) if c.battery.measured else 0,
+            round(c.battery.remaining_pct) if c.battery.measured else 100 - armed,
             0,
             0,
             0,
@@ -145,8 +146,24 @@ def build(msg_id: int, c: TelemetryContext) -> Any:
             round(math.degrees(c.yaw) % 360.0 * 100),
         )
     if msg_id == M.MAVLINK_MSG_ID_BATTERY_STATUS:
-        cells = [round(c.battery_v * 1000)] + [65535] * 9
-        return M.MAVLink_battery_status_message(0, 0, 0, 32767, cells, -1, -1, -1, 100, 0, 1)
+        # No cell monitoring: the pack's voltage in cell 0, the others UINT16_MAX (MAVLink's rule).
+        b = c.battery
+        cells = [min(round(b.voltage_v * 1000), 65534)] + [65535] * 9
+        if not b.measured:  # no current sensor: consumption and current unknown (-1)
+            return M.MAVLink_battery_status_message(0, 0, 0, 32767, cells, -1, -1, -1, 100, 0, 1)
+        return M.MAVLink_battery_status_message(
+            0,
+            0,
+            0,
+            32767,
+            cells,
+            round(b.current_a * 100),
+            round(b.consumed_mah),
+            round(b.energy_j / 100.0),  # hJ
+            round(b.remaining_pct),
+            0,
+            1,  # MAV_BATTERY_CHARGE_STATE_OK: ArduSub's BATT_LOW_VOLT failsafe is off by default
+        )
     if msg_id == M.MAVLINK_MSG_ID_SYSTEM_TIME:
         return M.MAVLink_system_time_message(0, c.time_boot_ms)
     if msg_id == M.MAVLINK_MSG_ID_SIMSTATE:
