@@ -16,6 +16,9 @@ if TYPE_CHECKING:
 
 __all__ = ["register"]
 
+#: Rules the human summary lists (``--json`` has them all).
+_TOP_RULES = 5
+
 
 def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     """Add the ``demo`` command."""
@@ -27,7 +30,8 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         "pose, the mission of the config (default: 2 circuits at 0.0 m, then 2 at 2.0 m, "
         "walls 1-2-3-4, d_w = 0.65 m), with on-board FIT2-FELM contour classification. "
         "Prints a summary (circuits, collisions, corners, RMSEs after settling, on-board "
-        "accuracy, confusion matrix). Exit 0 when every planned circuit completed without a "
+        "accuracy, confusion matrix, each behaviour's share of active time, the arbiter rules "
+        "that fired most). Exit 0 when every planned circuit completed without a "
         "collision, 1 otherwise.",
     )
     add_config_argument(parser)
@@ -55,9 +59,17 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         "emulator, or the real ArduSub firmware (SITL, [sim.sitl] launcher or $ROVAPP_SITL) "
         "with the simulator as its JSON physics",
     )
-    parser.add_argument("--json", action="store_true", help="print the summary as JSON")
     parser.add_argument(
-        "--out", type=Path, metavar="DIR", help="write figures like the paper's Figs. 5-7"
+        "--json",
+        action="store_true",
+        help="print the summary as JSON (every arbiter rule, not only the most fired)",
+    )
+    parser.add_argument(
+        "--out",
+        type=Path,
+        metavar="DIR",
+        help="write figures like the paper's Figs. 5-7, the behaviours' activations over time "
+        "and summary.json",
     )
     parser.add_argument(
         "--compare",
@@ -154,6 +166,8 @@ async def _one(loaded: Any, max_sim_s: float) -> tuple[dict[str, Any], Any]:
 
 
 def _print_summary(s: dict[str, Any]) -> None:
+    from rovapp.demo.behaviour_stats import format_behaviours
+
     c = s["corners"]
     cm = s["confusion_matrix"]
 
@@ -173,6 +187,7 @@ def _print_summary(s: dict[str, Any]) -> None:
         f"confusion [[{cm[0][0]}, {cm[0][1]}], [{cm[1][0]}, {cm[1][1]}]] (rows true wall/corner)",
         f"time              {s['sim_time_s']} s simulated in {s['wall_time_s']} s "
         f"({s['real_time_factor']}x real time)",
+        *format_behaviours(s, top=_TOP_RULES),
     ]
     print("\n".join(lines))
 

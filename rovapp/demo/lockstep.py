@@ -388,7 +388,11 @@ async def _run(
         if prepare is not None:
             await prepare()  # model loading off the virtual clock: a deterministic start
     app = App(loaded, parts, bus, clock)
-    sampler = TraceSampler(runner.sim, bus, clock) if keep_trace else None
+    sampler = (
+        TraceSampler(runner.sim, bus, clock, min_activation=root.arbiter.min_activation)
+        if keep_trace
+        else None
+    )
     stop = stop if stop is not None else asyncio.Event()
     wall0 = time.perf_counter()
     status = 1

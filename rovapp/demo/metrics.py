@@ -16,6 +16,9 @@ Definitions (so that the figures mean the same in every report):
   Recall = detected / (detected + missed).
 * **on-board accuracy**: every smoothed classification the contour behaviour published while
   the vehicle was following or reacquiring a wall, against the truth label of that moment.
+* **behaviours** and **rules**: each behaviour's share of active time and mean activation,
+  each arbiter rule's share of the time it was the strongest and its mean firing strength
+  (:mod:`rovapp.demo.behaviour_stats`, over every control cycle of the run).
 """
 
 from __future__ import annotations
@@ -125,4 +128,5 @@ def summarise(
         "classifications": len(scored),
         "sim_time_s": round(sim_time_s, 2),
         "wall_time_s": round(wall_time_s, 2),
+        **trace.behaviours.summary(),
     }

@@ -2,18 +2,21 @@
 
 ``trajectory.png`` top view of the path against the target path, ``depth.png`` depth against
 time, ``sonar.png`` the ranges of three sector angles against time, ``confusion.png`` the
-on-board confusion matrix. matplotlib is imported here only (a dev/plotting dependency).
+on-board confusion matrix, ``activations.png`` each behaviour's activation against time (one
+value per trace sample) over the mission phases. matplotlib is imported here only (a
+dev/plotting dependency).
 """
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from rovapp.demo.trace import Trace
+from rovapp.demo.trace import Trace, TraceSample
 
-__all__ = ["target_path", "write_plots"]
+__all__ = ["phase_spans", "target_path", "write_plots"]
 
 
 def target_path(
@@ -27,6 +30,52 @@ def target_path(
     return xs, ys
 
 
+def phase_spans(samples: Sequence[TraceSample]) -> list[tuple[str, float, float]]:
+    """``(phase, start, end)`` of each run of equal phases in ``samples`` (unknown: skipped)."""
+    spans: list[tuple[str, float, float]] = []
+    for prev, cur in itertools.pairwise(samples):
+        if not prev.phase:
+            continue
+        if spans and spans[-1][0] == prev.phase and spans[-1][2] == prev.t:
+            spans[-1] = (prev.phase, spans[-1][1], cur.t)
+        else:
+            spans.append((prev.phase, prev.t, cur.t))
+    return spans
+
+
+def _activations(ax: Any, trace: Trace) -> None:
+    """Each behaviour's activation over time, the mission phases shaded behind."""
+    import matplotlib  # noqa: PLC0415 - see write_plots
+
+    pastel = matplotlib.colormaps["Pastel1"]
+    colours: dict[str, Any] = {}
+    for phase, start, end in phase_spans(trace.samples):
+        first = phase not in colours
+        colours.setdefault(phase, pastel(len(colours) % pastel.N))
+        label = phase if first else None
+        ax.axvspan(start, end, color=colours[phase], alpha=0.5, lw=0, label=label)
+    names = list(dict.fromkeys(n for _, acts in trace.activations for n in acts))
+    t = [p[0] for p in trace.activations]
+    for i, name in enumerate(names):
+        # a little apart, so behaviours with equal activations stay visible
+        offset = 0.012 * (i - (len(names) - 1) / 2)
+        ax.plot(
+            t,
+            [acts.get(name, float("nan")) + offset for _, acts in trace.activations],
+            lw=1,
+            color="k" if i == 0 else f"C{i % 10}",
+            ls=("-", "--", "-.", ":")[i % 4],
+            label=name,
+        )
+    floor = trace.behaviours.min_activation
+    ax.axhline(floor, color="grey", lw=0.8, ls=":")
+    ax.set_ylim(-0.05, 1.08)
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel(f"activation (active from {floor:g})")
+    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=7)
+    ax.set_title("Behaviour activations (lines drawn 0.01 apart; shaded: mission phase)")
+
+
 def write_plots(
     trace: Trace,
     out: Path,
@@ -35,7 +84,7 @@ def write_plots(
     wall_distance: Mapping[int, float],
     confusion: Sequence[Sequence[int]],
 ) -> list[Path]:
-    """Write the four figures into ``out``; returns their paths."""
+    """Write the five figures into ``out``; returns their paths."""
     import matplotlib  # noqa: PLC0415 - optional (dev extra); only `--out` needs it
 
     matplotlib.use("Agg")
@@ -113,4 +162,8 @@ def write_plots(
     ax.set_ylabel("true")
     ax.set_title("On-board classification")
     save(fig, "confusion.png")
+
+    fig, ax = plt.subplots(figsize=(11, 3.5))
+    _activations(ax, trace)
+    save(fig, "activations.png")
     return written

@@ -2,7 +2,9 @@
 
 The :class:`TraceSampler` is a service on the shared clock. It reads the simulator's ground
 truth (never visible to the app) and the app's own topics (mission status, contour class, sonar
-scan) at a fixed rate, and on every new contour classification, into a :class:`Trace`.
+scan, the behaviours' activations) at a fixed rate, and on every new contour classification,
+into a :class:`Trace`. Every arbiter cycle (``Topics.ARBITER_DEBUG``) goes into the trace's
+:class:`~rovapp.demo.behaviour_stats.BehaviourStats` as it is published.
 
 A :class:`Trace` grows with the run (it is the evaluation record); for runs of hours, where only
 summary figures matter, :class:`LatencyHistogram` keeps a distribution in constant memory.
@@ -16,6 +18,7 @@ from dataclasses import dataclass, field
 
 from rovapp.bus import Bus
 from rovapp.clock import Clock
+from rovapp.demo.behaviour_stats import BehaviourStats
 from rovapp.messages import Topics
 from rovapp.mission import MISSION_STATUS, Phase
 from rovapp.sim.engine import Simulation
@@ -62,6 +65,10 @@ class Trace:
     samples: list[TraceSample] = field(default_factory=list)
     classifications: list[Classification] = field(default_factory=list)
     angles_deg: tuple[float, ...] = ()
+    #: (time, activation by behaviour) of the latest arbiter cycle at each sample (the plot's).
+    activations: list[tuple[float, dict[str, float]]] = field(default_factory=list)
+    #: Running sums over every arbiter cycle (the summary's behaviours and rules).
+    behaviours: BehaviourStats = field(default_factory=BehaviourStats)
 
 
 class LatencyHistogram:
@@ -155,16 +162,34 @@ class TraceSampler:
         bus: the app's bus.
         clock: the shared virtual clock.
         period: sampling period, s.
+        min_activation: ``[arbiter] min_activation``, from which a behaviour counts as active.
     """
 
     name = "trace"
 
-    def __init__(self, sim: Simulation, bus: Bus, clock: Clock, period: float = 0.1) -> None:
+    def __init__(
+        self,
+        sim: Simulation,
+        bus: Bus,
+        clock: Clock,
+        period: float = 0.1,
+        *,
+        min_activation: float | None = None,
+    ) -> None:
         self.sim, self.bus, self.clock, self.period = sim, bus, clock, period
-        self.trace = Trace()
+        stats = BehaviourStats() if min_activation is None else BehaviourStats(min_activation)
+        self.trace = Trace(behaviours=stats)
+        # Every cycle, synchronously with its publish: a queue polled at the sampling rate
+        # could overflow in a burst of cycles and drop some.
+        self._arbiter = bus.watch([Topics.ARBITER_DEBUG.name], self._on_arbiter)
         self._status = bus.latest(MISSION_STATUS, "demo.trace")
         self._contour = bus.queue(Topics.CONTOUR, "demo.trace", maxsize=256)
         self._sonar = bus.latest(Topics.SONAR, "demo.trace")
+
+    def _on_arbiter(self) -> None:
+        debug = self.bus.last(Topics.ARBITER_DEBUG)
+        if debug is not None:
+            self.trace.behaviours.add(debug)
 
     def _edge_distance(self, x: float, y: float, yaw: float, wall: int) -> float:
         # The edge behaviour holds d_w on the Ping1D's distance (the paper's d_c), so the error
@@ -181,6 +206,10 @@ class TraceSampler:
         scan = self._sonar.peek()
         if scan is not None and not self.trace.angles_deg:
             self.trace.angles_deg = scan.angles_deg
+        debug = self.bus.last(Topics.ARBITER_DEBUG)
+        if debug is not None:
+            # the dict is the cycle's own (built anew every cycle): kept, not copied
+            self.trace.activations.append((self.clock.now(), debug.activations))
         x, y, z = truth.position
         # Depth is what the depth behaviour controls: the Bar30's, not the body origin's.
         z += self.sim.config.sensors.bar30.position_m[2]
@@ -225,8 +254,11 @@ class TraceSampler:
         """Sample until cancelled."""
         ready.set()
         next_t = self.clock.now()
-        while True:
-            self._classifications()
-            self._sample()
-            next_t += self.period
-            await self.clock.sleep_until(next_t)
+        try:
+            while True:
+                self._classifications()
+                self._sample()
+                next_t += self.period
+                await self.clock.sleep_until(next_t)
+        finally:
+            self._arbiter.close()

@@ -84,5 +84,8 @@ def test_demo_cli_json_summary_and_figures(
     assert set(summary["corners"]) == {"detected", "missed", "false"}
     assert sum(map(sum, summary["confusion_matrix"])) == summary["classifications"] > 0
     assert summary["onboard_accuracy"] > 0.8
-    for name in ("trajectory.png", "depth.png", "sonar.png", "confusion.png", "summary.json"):
+    assert set(summary["behaviours"]) == {"heading", "depth", "edge", "cruise", "contour"}
+    assert len(summary["rules"]) == 8
+    names = ("trajectory.png", "depth.png", "sonar.png", "confusion.png", "activations.png")
+    for name in (*names, "summary.json"):
         assert (out / name).stat().st_size > 1000 or name == "summary.json"

@@ -66,15 +66,26 @@ async def test_climbs_over_the_box_only_with_the_plugin(
 
     result = await run_lockstep(loaded, max_sim_s=32.0, on_step=on_step)
     y_end = result.runner.sim.truth().position[1]
+    behaviours, rules = result.summary["behaviours"], result.summary["rules"]
     if plugin:
         assert result.summary["collisions"] == 0
         assert y_end > box_y + 0.45  # the whole hull is past the box
         assert min(depths_near_box) < variants.OBSTACLE_TOP_M - 0.2  # by going over it
+        # The demo summary shows it: the plugin's behaviour (unruled: always on), its override
+        # firing for part of the run, and the depth behaviour off meanwhile.
+        assert behaviours["obstacle"]["active_share"] > 0.0
+        override = rules["obstacle=near [priority 1]"]
+        assert 0.0 < override["mean_strength"] < 1.0
+        assert 0.0 < override["strongest_share"] < 1.0
+        assert behaviours["depth"]["active_share"] < 0.95
     else:
         assert result.summary["collisions"] > 0  # it runs into the box ...
         # ... and never over it: near the box it stays below the box's top (the mission may
         # then take the box's face for a corner and turn along it, which is no avoidance).
         assert min(depths_near_box) > variants.OBSTACLE_TOP_M
+        assert "obstacle" not in behaviours
+        assert not any("obstacle" in label for label in rules)
+        assert behaviours["depth"]["active_share"] == 1.0
 
 
 def test_the_plugins_overlay_file_enables_what_the_demo_variant_runs(
