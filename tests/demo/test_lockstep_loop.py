@@ -118,6 +118,7 @@ def test_a_short_demo_gives_the_same_summary(shipped_config: dict[str, Any]) -> 
     fast = run_in_lockstep_loop(run_lockstep(loaded, max_sim_s=20.0, keep_trace=True))
     assert summary(fast) == summary(plain)
     assert fast.trace.samples == plain.trace.samples
+    assert fast.trace.activations == plain.trace.activations
     assert fast.runner.stats().frames == plain.runner.stats().frames
 
 
