@@ -13,13 +13,16 @@ if [ ! -x .venv/bin/python ]; then
   "$PY" -m venv .venv
 fi
 stamp=.venv/.rovapp-installed
-want=$(cat pyproject.toml plugins/*/pyproject.toml 2>/dev/null | sha256sum | cut -d' ' -f1)
+want=$(cat scripts/setup.sh pyproject.toml plugins/*/pyproject.toml 2>/dev/null | sha256sum | cut -d' ' -f1)
 if [ ! -f "$stamp" ] || [ "$(cat "$stamp")" != "$want" ]; then
   .venv/bin/python -m pip install --quiet --upgrade pip
-  .venv/bin/python -m pip install --quiet -e '.[dev]'
+  # editable_mode=compat: a plain path in a .pth file, which mypy follows (setuptools' default
+  # import-hook finder hides rovapp's types from `mypy --strict` run in a plugin's folder)
+  .venv/bin/python -m pip install --quiet -e '.[dev]' --config-settings editable_mode=compat
   for plugin in plugins/*/; do
     if [ -f "$plugin/pyproject.toml" ]; then
-      .venv/bin/python -m pip install --quiet --no-deps -e "$plugin"
+      .venv/bin/python -m pip install --quiet --no-deps -e "$plugin" \
+        --config-settings editable_mode=compat
     fi
   done
   echo "$want" > "$stamp"

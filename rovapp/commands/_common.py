@@ -40,6 +40,17 @@ def add_config_argument(
     help_text = f"config file (default: {fallback}){_LAYERS_HELP}"
     if positional:
         parser.add_argument("files", nargs="*", metavar="FILE", help=help_text)
+        # --config too, as every other command takes it: without it argparse would read
+        # `--config FILE` as an abbreviation of --config-dir
+        parser.add_argument(
+            "--config",
+            "-c",
+            dest="more_files",
+            action="append",
+            default=[],
+            metavar="FILE",
+            help="a config file, as FILE (after the FILEs given without --config)",
+        )
     else:
         parser.add_argument(
             "--config", "-c", dest="files", action="append", metavar="FILE", help=help_text
@@ -70,6 +81,7 @@ def config_spec(args: argparse.Namespace) -> ConfigSpec:
     from rovapp.config_layers import ConfigSpec
 
     given = [Path(f) for f in getattr(args, "files", None) or ()]
+    given += [Path(f) for f in getattr(args, "more_files", None) or ()]
     if not given and getattr(args, "config_default", True):
         given = [Path(os.environ.get("ROVAPP_CONFIG") or DEFAULT_CONFIG)]
     directory = getattr(args, "config_dir", None)
@@ -94,6 +106,7 @@ def load_from_args(args: argparse.Namespace) -> LoadedLayers:
         if (
             exc.message == "file not found"
             and not getattr(args, "files", None)
+            and not getattr(args, "more_files", None)
             and exc.file in {str(f) for f in spec.files}
         ):
             hint = "file not found (run from the repository, or pass --config)"

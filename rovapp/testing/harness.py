@@ -8,8 +8,8 @@
         h = BehaviourHarness(LowBatterySurface, {"low_v": 14.0})
         h.behaviour.activate()
         h.telemetry("SYS_STATUS", voltage_battery=13_800)  # MAVLink's units: mV
-        command = await h.step(0.05)
-        assert command is not None and command.dofs[Dof.HEAVE] < 0
+        command = await h.expect(0.05)  # fails the test on None
+        assert command.command[Dof.HEAVE] < 0
 
 Nothing sleeps: :meth:`BehaviourHarness.step` advances the :class:`~rovapp.clock.VirtualClock`
 (every timer due in between fires in order) and steps the behaviour once, as the control loop
@@ -62,11 +62,18 @@ class BehaviourHarness(Generic[B]):
     """One behaviour on its own bus and clock, fed by hand.
 
     Args:
-        plugin: the behaviour class, or its entry-point name (``rovapp.behaviours`` group:
-            checks that the installed plugin registers as its users will load it).
+        plugin: the behaviour class.
         config: the ``[behaviours.<name>]`` keys (validated by the class's ``Config``), or
             an already built Config.
-        name: the instance's name (its config key; default: the plugin's name or the class's).
+        entry_point: the plugin's name in the ``rovapp.behaviours`` entry points: checks that
+            the installed package registers ``plugin`` under it, as its users will load it.
+        name: the instance's name (its config key; default: ``entry_point``, else the class's
+            name in lower case).
+
+    Raises:
+        AssertionError: ``entry_point`` is installed for another class.
+        PluginError: ``entry_point`` is not installed (the message lists what is).
+        ValidationError: ``config`` does not fit the class's ``Config``.
         services: ``ctx.services`` (e.g. ``{"mission": ...}``).
 
     Attributes:
@@ -77,17 +84,20 @@ class BehaviourHarness(Generic[B]):
 
     def __init__(
         self,
-        plugin: type[B] | str,
+        plugin: type[B],
         config: Mapping[str, Any] | BaseModel | None = None,
         *,
+        entry_point: str | None = None,
         name: str | None = None,
         services: Mapping[str, object] | None = None,
     ) -> None:
-        if isinstance(plugin, str):
-            factory: Any = PluginRegistry.discover().get(PluginKind.BEHAVIOUR, plugin).factory
-            default_name = plugin
-        else:
-            factory, default_name = plugin, plugin.__name__.lower()
+        if entry_point is not None:
+            installed = PluginRegistry.discover().get(PluginKind.BEHAVIOUR, entry_point).factory
+            assert installed is plugin, (
+                f"entry point {entry_point!r} loads {installed}, not {plugin}"
+            )
+        default_name = entry_point or plugin.__name__.lower()
+        factory: Any = plugin
         model: type[BaseModel] = factory.Config
         cfg = config if isinstance(config, BaseModel) else model.model_validate(config or {})
         self.clock = VirtualClock()
@@ -138,6 +148,12 @@ class BehaviourHarness(Generic[B]):
         """Move the clock ``dt`` seconds (timers due on the way fire in order); the new time."""
         await self.clock.advance(dt)
         return self.now
+
+    async def expect(self, dt: float = 0.05) -> BehaviourCommand:
+        """:meth:`step`, failing the test if the behaviour returned ``None`` (starved)."""
+        command = await self.step(dt)
+        assert command is not None, f"{self.name} returned None at t = {self.now:g} s"
+        return command
 
     async def step(self, dt: float = 0.05) -> BehaviourCommand | None:
         """Advance ``dt``, then step the behaviour once, as one control cycle does."""
