@@ -28,6 +28,7 @@ from rovapp.config import LoadedConfig, PluginInstance
 from rovapp.errors import RovappError
 from rovapp.logs import get_logger
 from rovapp.messages import SensorHealth, Topics
+from rovapp.ops.watchdog import NULL_HEARTBEAT, Heartbeat
 from rovapp.plugins import Behaviour, PluginContext, SensorDriver
 
 __all__ = [
@@ -42,8 +43,16 @@ __all__ = [
 ]
 
 
+#: Start-up wakes this often while it waits (wall clock), to beat the watchdog.
+_BEAT_S = 1.0
+#: ``still_waiting`` is repeated at most this often after the first report.
+_REPORT_EVERY_S = 60.0
+
+
 class StartupTimeoutError(RovappError):
-    """A component was not ready within ``[app] ready_timeout_s`` (exit status 1).
+    """A component was not ready within ``[app] ready_timeout_s`` with ``not_ready = "exit"``.
+
+    Exit status 1. With the default ``not_ready = "wait"`` start-up reports and keeps waiting.
 
     Attributes:
         not_ready: each component not ready, with what its driver last said of itself.
@@ -102,6 +111,7 @@ class AppParts:
         output: the output stage, if any (started with the vehicle services).
         control: services started once all sensors are ready (the control loop, mission).
         commands: the operator command service (the lifecycle controller), if any.
+        heartbeat: the watchdog's heartbeat (``rovapp run``), beaten by start-up while it waits.
     """
 
     sensors: list[SensorDriver] = field(default_factory=list)
@@ -110,6 +120,8 @@ class AppParts:
     output: OutputStage | None = None
     control: list[Service] = field(default_factory=list)
     commands: Any = None
+    #: What start-up beats while it waits (the control loop beats it once running).
+    heartbeat: Heartbeat = NULL_HEARTBEAT
 
 
 def build_plugins(
@@ -157,6 +169,10 @@ class App:
         self.log = get_logger("app")
         self.exit_reason = ""
         self._readiness: dict[str, asyncio.Event] = {}
+        #: Set at the first ``still_waiting`` report (``[app] not_ready = "wait"``).
+        self.waiting = asyncio.Event()
+        #: What the last ``still_waiting`` report named (empty once ready).
+        self.waiting_for: list[str] = []
         self._health: dict[str, SensorHealth] = {}
         self._services: dict[str, Any] = {}  # by task name
         # Subscribed here so the drivers' first records (published as they start) are kept.
@@ -179,12 +195,50 @@ class App:
         return events
 
     async def _wait_ready(self, events: Sequence[asyncio.Event], what: str) -> None:
-        timeout = self.config.root.app.ready_timeout_s
+        """Wait for ``events``; after ``ready_timeout_s`` report what is missing (see below).
+
+        ``[app] not_ready = "exit"``: raise TimeoutError then. ``"wait"``: log
+        ``still_waiting`` with each component and what its driver says, set :attr:`waiting`
+        (the ops layer sends READY=1 with a STATUS= saying what is missing) and keep waiting,
+        reporting again every ``max(ready_timeout_s, 60 s)``. Meanwhile the start-up beats the
+        watchdog: nothing drives the vehicle yet, and the event loop is alive.
+
+        Raises:
+            TimeoutError: not ready in time with ``not_ready = "exit"``.
+        """
+        cfg = self.config.root.app
+        loop = asyncio.get_running_loop()
         # Readiness is measured on the wall clock on purpose: it bounds how long a real device
         # may take to answer; under a virtual clock nothing would ever time out.
-        async with asyncio.timeout(timeout):
-            await asyncio.gather(*(e.wait() for e in events))
+        started = loop.time()
+        report_at = cfg.ready_timeout_s
+        while pending := [e for e in events if not e.is_set()]:
+            waits = [asyncio.ensure_future(e.wait()) for e in pending]
+            try:
+                await asyncio.wait(waits, timeout=min(_BEAT_S, report_at))
+            finally:
+                for fut in waits:
+                    fut.cancel()
+            self.parts.heartbeat.heartbeat()
+            waited = loop.time() - started
+            if waited < report_at or all(e.is_set() for e in events):
+                continue
+            if cfg.not_ready == "exit":
+                raise TimeoutError
+            self.waiting_for = self.not_ready()
+            self.log.warning(
+                "still_waiting", stage=what, waited_s=round(waited), not_ready=self.waiting_for
+            )
+            self.waiting.set()
+            report_at = waited + max(cfg.ready_timeout_s, _REPORT_EVERY_S)
+        self.waiting_for = []
         self.log.info("ready", stage=what, count=len(events))
+
+    def starting(self) -> list[str]:
+        """What start-up still waits for (empty once running): operator commands wait too."""
+        if self.ready.is_set():
+            return []
+        return self.not_ready() or ["start-up"]
 
     def not_ready(self) -> list[str]:
         """Each started component not ready yet, with what its driver last said of itself.

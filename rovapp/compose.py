@@ -251,4 +251,5 @@ def build_parts(
         output=output,
         control=control_services,
         commands=lifecycle,
+        heartbeat=heartbeat,
     )

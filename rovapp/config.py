@@ -87,7 +87,15 @@ class AppConfig(StrictModel):
         description="topic names or shell patterns whose readings start a control cycle at "
         "once (low latency); [] for a fixed-rate loop",
     )
-    ready_timeout_s: float = Field(10.0, gt=0, le=120, description="drivers must be ready by then")
+    ready_timeout_s: float = Field(
+        10.0, gt=0, le=120, description="start-up: report what is not ready after this long"
+    )
+    not_ready: Literal["wait", "exit"] = Field(
+        "wait",
+        description="a component still not ready after ready_timeout_s: wait (log and report "
+        "what is missing, READY=1 with a STATUS= saying so, keep waiting: an autopilot that "
+        "boots late or a tether outage needs no shell) or exit (status 1)",
+    )
     flight_mode: Literal["MANUAL", "STABILIZE", "ALT_HOLD"] | None = Field(
         "ALT_HOLD",
         description="ArduSub mode set before the mission (ALT_HOLD: yaw and heave are rates, "

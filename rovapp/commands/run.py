@@ -90,9 +90,10 @@ async def _serve(loaded: object) -> int:
         loaded.root.ops, bus, clock, extra_topics=(VEHICLE_REQUEST,), mission_topic=MISSION_STATUS
     )
     parts = build_parts(loaded, bus, clock, {"heartbeat": ops.watchdog})
+    app = App(loaded, parts, bus, clock)
     if ops.commands is not None:
         ops.commands.target = parts.commands  # rovapp mission / the console reach the lifecycle
-    app = App(loaded, parts, bus, clock)
+        ops.commands.starting = app.starting  # ... once start-up has all it waits for
     stop = asyncio.Event()
     remove = install_signal_handlers(stop, (signal.SIGINT, signal.SIGTERM))
     try:

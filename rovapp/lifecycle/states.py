@@ -15,6 +15,7 @@ calls :class:`CommandService.submit`; nothing else changes the lifecycle.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from enum import StrEnum
 from typing import Protocol
 
@@ -77,14 +78,24 @@ class CommandRelay:
     def __init__(self, clock: Clock) -> None:
         self.clock = clock
         self.target: CommandService | None = None
+        #: What start-up still waits for (``App.starting``); commands wait until it is empty.
+        self.starting: Callable[[], list[str]] = list
 
     async def submit(self, command: str, who: str) -> CommandAnswer:
         """Pass ``command`` on, or refuse it while there is nothing to pass it to."""
-        if self.target is None:
+        waiting = self.starting()
+        if self.target is None or waiting:
             now = self.clock.now()
-            return CommandAnswer(now, command, who, False, "starting", ("the service is starting",))
+            why = "the service is starting" + (
+                f": waiting for {'; '.join(waiting)}" if waiting else ""
+            )
+            return CommandAnswer(now, command, who, False, "starting", (why,))
         return await self.target.submit(command, who)
 
     def snapshot(self) -> dict[str, object]:
-        """The target's snapshot, or empty while there is none (no lifecycle to show)."""
-        return self.target.snapshot() if self.target is not None else {}
+        """The target's snapshot (state ``starting`` while start-up waits), or empty."""
+        life = self.target.snapshot() if self.target is not None else {}
+        waiting = self.starting()
+        if waiting:
+            return {**life, "state": "starting", "reason": "; ".join(waiting), "allowed": []}
+        return life

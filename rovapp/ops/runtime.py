@@ -125,6 +125,8 @@ def summary_line(snapshot: Mapping[str, Any]) -> str:
     armed = snapshot.get("armed")
     life = snapshot.get("lifecycle") or {}
     state = str(life.get("state") or "running")
+    if state == "starting":  # start-up still waits (the vehicle, a driver): say for what
+        return f"starting, waiting for {life.get('reason') or 'start-up'}"
     if state == "idle":
         state = "idle, waiting for START"
     return (
@@ -135,14 +137,20 @@ def summary_line(snapshot: Mapping[str, Any]) -> str:
 
 
 async def _announce(app: App, stop: asyncio.Event, ops: Ops, status: StatusServer | None) -> None:
-    """READY=1 when the app is ready, periodic STATUS= while running."""
+    """READY=1 when the app is ready (or waits, saying for what), periodic STATUS= while running.
+
+    With ``[app] not_ready = "wait"`` a start-up that outlasts ``ready_timeout_s`` is ready in
+    systemd's sense too: the process is up and answers ``rovapp status``, STATUS= names what it
+    waits for, and no start timeout or restart limit turns a late autopilot into a failed unit.
+    """
     ready = asyncio.ensure_future(app.ready.wait())
+    waiting = asyncio.ensure_future(app.waiting.wait())
     stopped = asyncio.ensure_future(stop.wait())
     try:
-        await asyncio.wait({ready, stopped}, return_when=asyncio.FIRST_COMPLETED)
+        await asyncio.wait({ready, waiting, stopped}, return_when=asyncio.FIRST_COMPLETED)
     finally:
-        ready.cancel()
-        stopped.cancel()
+        for fut in (ready, waiting, stopped):
+            fut.cancel()
     if stop.is_set():
         return
     clock = app.clock
@@ -159,6 +167,18 @@ async def _announce(app: App, stop: asyncio.Event, ops: Ops, status: StatusServe
     wake = Wakeup(clock)
     watch = app.bus.watch((Topics.LIFECYCLE.name,), wake.set)
     try:
+        if not app.ready.is_set():  # waiting: say so until ready, and at once when it is
+            ready = asyncio.ensure_future(app.ready.wait())
+            try:
+                while not app.ready.is_set():
+                    tick = asyncio.ensure_future(
+                        wake.wait_until(next_tick(clock.now(), ops.status_period_s))
+                    )
+                    await asyncio.wait({ready, tick}, return_when=asyncio.FIRST_COMPLETED)
+                    tick.cancel()
+                    ops.notifier.status(line())
+            finally:
+                ready.cancel()
         while True:
             await wake.wait_until(next_tick(clock.now(), ops.status_period_s))
             ops.notifier.status(line())

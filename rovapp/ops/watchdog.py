@@ -84,7 +84,14 @@ class WatchdogPinger:
         self.last_beat = self._clock.now()
 
     def tick(self) -> bool:
-        """One interval elapsed: ping if the control loop beat since the last tick."""
+        """One interval elapsed: ping if the control loop beat since the last tick.
+
+        Nothing is missed before the first beat: the model loads and the ops services start
+        before anything beats, and systemd only watches once READY=1 has been sent (start-up
+        beats while it waits, :meth:`rovapp.app.App._wait_ready`).
+        """
+        if self.beats == 0:
+            return False
         if self.beats > self._beats_at_last_ping:
             if self.missed:
                 self._log.info("control_loop_resumed", missed_intervals=self.missed)

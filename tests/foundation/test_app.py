@@ -129,7 +129,8 @@ async def test_startup_timeout_when_a_driver_never_gets_ready() -> None:
         def health(self):  # type: ignore[no-untyped-def]
             raise NotImplementedError
 
-    cfg = parse_config({"version": 1, "app": {"ready_timeout_s": 0.05}}, "<t>", PluginRegistry())
+    app_cfg = {"ready_timeout_s": 0.05, "not_ready": "exit"}
+    cfg = parse_config({"version": 1, "app": app_cfg}, "<t>", PluginRegistry())
     app = App(cfg, AppParts(sensors=[Silent()], output=output), bus, clock)  # type: ignore[list-item]
     assert await app.run(asyncio.Event()) == 1
     assert output.disarmed and "timed out" in app.exit_reason

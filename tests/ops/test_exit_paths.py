@@ -38,6 +38,7 @@ ROOT = Path(__file__).resolve().parents[2]
 MINIMAL = """version = 1
 [app]
 ready_timeout_s = 0.2
+not_ready = "exit"
 [vehicle]
 connection = "{connection}"
 [ops.status]

@@ -7,6 +7,7 @@ import asyncio
 from pathlib import Path
 
 import pytest
+import structlog
 
 from rovapp.app import App, AppParts
 from rovapp.bus import Bus
@@ -143,7 +144,8 @@ def test_status_command_reports_no_service(
 async def test_a_start_up_timeout_names_each_component_not_ready_and_why() -> None:
     clock = VirtualClock()
     bus = Bus(clock)
-    config = parse_config({"app": {"ready_timeout_s": 0.2}}, "t.toml", registry=PluginRegistry())
+    app_cfg = {"ready_timeout_s": 0.2, "not_ready": "exit"}
+    config = parse_config({"app": app_cfg}, "t.toml", registry=PluginRegistry())
     hang = asyncio.Event()
 
     class SilentPing(FakeSensor):
@@ -163,3 +165,61 @@ async def test_a_start_up_timeout_names_each_component_not_ready_and_why() -> No
         "start-up timed out after 0.2 s; not ready: "
         "ping1d: lost, 0.0 Hz, 20 timeouts, 40 bad checksums (no echo)"
     )
+
+
+async def test_a_late_component_is_waited_for_ready_1_says_so_and_start_waits(
+    tmp_path: Path,
+) -> None:
+    # [app] not_ready = "wait" (the default): an autopilot that boots late, a tether outage at
+    # start. READY=1 once ready_timeout_s passed, STATUS= naming what is missing, operator
+    # commands refused until it arrives; then the usual start, and no exit on the way.
+    sock = NotifySocket(tmp_path / "n.sock")
+    clock = VirtualClock()
+    bus = Bus(clock)
+    data = {
+        "app": {"ready_timeout_s": 0.2},
+        "ops": {"status": {"socket": str(tmp_path / "s.sock")}, "console": {"enabled": False}},
+    }
+    config = parse_config(data, "t.toml", registry=PluginRegistry())
+    notifier = Notifier.from_environ({"NOTIFY_SOCKET": sock.address, "WATCHDOG_USEC": "2000000"})
+    ops = build_ops(config.root.ops, bus, clock, notifier=notifier)
+    arrives = asyncio.Event()
+
+    class LateLink(FakeSensor):
+        async def run(self, ready: asyncio.Event) -> None:
+            await arrives.wait()
+            await super().run(ready)
+
+    link = LateLink("ping", bus, clock, Topics.PING1D, lambda t: RangeReading(t, 1.0, 1.0))
+    control = FakeControlLoop(clock, ops.watchdog, period=0.05)
+    parts = AppParts(sensors=[link], output=FakeOutput(bus, clock), control=[control])
+    parts.heartbeat = ops.watchdog
+    app = App(config, parts, bus, clock)
+    assert ops.commands is not None
+    ops.commands.starting = app.starting
+    stop = asyncio.Event()
+    with structlog.testing.capture_logs() as logs:
+        task = asyncio.create_task(run_with_ops(app, stop, ops), name="test.service")
+        await asyncio.wait_for(app.waiting.wait(), 10)  # the wall clock bounds readiness
+        await clock.advance(0.0)
+        waiting = sock.receive()
+        assert _kinds(waiting) == ["STATUS", "READY"]
+        assert waiting[1]["STATUS"] == "starting, waiting for ping: not ready, no health report"
+        answer = await ops.commands.submit("start", "test")
+        assert not answer.accepted
+        assert answer.reasons == (
+            "the service is starting: waiting for ping: not ready, no health report",
+        )
+        assert ops.watchdog.beats > 0  # start-up beats the watchdog while it waits
+        arrives.set()
+        await asyncio.wait_for(app.ready.wait(), 10)
+        await clock.advance(0.0)
+        assert app.starting() == [] and app.waiting_for == []
+        assert any(m.get("STATUS", "").startswith("running") for m in sock.receive())
+        stop.set()
+        await clock.advance(0.0)
+        assert await task == 0
+    still = [e for e in logs if e["event"] == "still_waiting"]
+    assert still and still[0]["not_ready"] == ["ping: not ready, no health report"]
+    assert not [e for e in logs if e["event"] in ("failed", "control_loop_stalled")]
+    sock.close()

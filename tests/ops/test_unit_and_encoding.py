@@ -28,7 +28,11 @@ def _unit() -> configparser.ConfigParser:
 def test_unit_declares_the_contract() -> None:
     svc = _unit()["Service"]
     assert svc["Type"] == "notify" and svc["Restart"] == "on-failure"
-    assert svc["ExecStart"] == "/opt/rovapp/venv/bin/rovapp run --config /etc/rovapp/config.toml"
+    assert svc["ExecStart"] == (
+        "/opt/rovapp/venv/bin/rovapp run --config /etc/rovapp/config.toml"
+        " --config-dir /etc/rovapp/config.d"
+    )
+    assert svc["RestartPreventExitStatus"] == "2"  # a config error is not restarted
     assert svc["DevicePolicy"] == "closed" and "PrivateDevices" not in svc
     assert svc["SupplementaryGroups"] == "dialout i2c"
     for key in ("StateDirectory", "LogsDirectory", "ConfigurationDirectory", "RuntimeDirectory"):
