@@ -36,6 +36,20 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         help="pip-install this wheel instead of the checkout (unit and config still from DIR)",
     )
     parser.add_argument(
+        "--wheelhouse",
+        type=Path,
+        default=None,
+        metavar="DIR",
+        help="install offline from this directory of wheels (pip --no-index --find-links): "
+        "rovapp's and every dependency's, made where there is internet with `pip wheel -w DIR`",
+    )
+    parser.add_argument(
+        "--force",
+        action="store_true",
+        help="reinstall when the same version is installed from other contents (refused "
+        "otherwise: pip would keep the old files)",
+    )
+    parser.add_argument(
         "--root",
         type=Path,
         default=Path("/"),
@@ -79,6 +93,8 @@ def run(args: argparse.Namespace) -> int:
         InstallLayout(python=args.python),
         dry_run=args.dry_run,
         restart=args.restart,
+        wheelhouse=args.wheelhouse,
+        force=args.force,
     )
     report = installer.run()
     for change in report.changes:
@@ -89,7 +105,12 @@ def run(args: argparse.Namespace) -> int:
         print("commands (not run):" if args.dry_run else "commands recorded (not run):")
         for argv in report.commands:
             print("  " + shlex.join(argv))
-    print("nothing to do: already installed" if not report.changed else "done")
+    if not report.changed:
+        print("nothing to do: already installed")
+    elif args.dry_run:
+        print("dry run: nothing was changed")
+    else:
+        print(f"installed rovapp {installer.source.version}")
     return 0
 
 

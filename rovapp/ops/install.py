@@ -31,7 +31,7 @@ import tomllib
 from collections.abc import Sequence
 from pathlib import Path, PurePosixPath
 
-from rovapp.errors import UsageError
+from rovapp.errors import RovappError, UsageError
 from rovapp.ops.install_types import (
     Change,
     CommandRunner,
@@ -65,6 +65,9 @@ class Installer:
         restart: ``systemctl try-restart`` the service after an upgrade.
         runner: overrides the command runner (default: run for real when ``root`` is ``/``,
             record otherwise).
+        wheelhouse: install offline from this directory of wheels (``pip --no-index
+            --find-links``: rovapp's and every dependency's, built where there is internet).
+        force: reinstall even when the same version is installed with other contents.
     """
 
     def __init__(
@@ -76,8 +79,12 @@ class Installer:
         dry_run: bool = False,
         restart: bool = True,
         runner: CommandRunner | None = None,
+        wheelhouse: Path | None = None,
+        force: bool = False,
     ) -> None:
         self.source = source
+        self.wheelhouse = wheelhouse
+        self.force = force
         self.root = root
         self.layout = layout or InstallLayout()
         self.dry_run = dry_run
@@ -249,16 +256,52 @@ class Installer:
         if stamp == wanted:
             self.report.changes.append(Change("keep", str(lay.venv), f"rovapp {stamp['version']}"))
             return False
+        same_version = stamp and stamp.get("version") == wanted["version"] != "unknown"
+        if same_version and not self.force:
+            # pip would keep the installed files ("already satisfied") and the old code would
+            # go on running while this reported an upgrade: refuse, say what to do
+            raise UsageError(
+                f"rovapp {wanted['version']} is already installed from other contents (a rebuilt"
+                " wheel or a changed, uncommitted checkout): commit to get a new version, or pass"
+                " --force to reinstall this one"
+            )
         why = (
             "first install"
             if not stamp
+            else f"reinstall {wanted['version']} (--force)"
+            if same_version
             else f"upgrade {stamp.get('version')} -> {wanted['version']}"
         )
-        self._command(
-            [str(lay.venv / "bin" / "pip"), "install", "--upgrade", str(self.source.package)], why
-        )
+        pip = [str(lay.venv / "bin" / "pip"), "install", "--upgrade"]
+        if same_version:
+            pip += ["--force-reinstall", "--no-deps"]
+        if self.wheelhouse is not None:  # offline: only what the wheelhouse holds
+            pip += ["--no-index", "--find-links", str(self.wheelhouse)]
+        self._command([*pip, str(self.source.package)], why)
+        wanted["version"] = self._verify(wanted["version"])
         self._write(lay.stamp, (json.dumps(wanted, indent=2) + "\n").encode(), 0o644, why)
         return True
+
+    def _verify(self, expected: str) -> str:
+        """Read the installed version back from the venv (live runs); returns it.
+
+        Raises:
+            RovappError: the venv holds another version than the one just installed.
+        """
+        runner = self.runner
+        if not isinstance(runner, SystemRunner):
+            return expected  # commands recorded, not run: nothing installed to read back
+        python = str(self.layout.venv / "bin" / "python")
+        code = "import importlib.metadata as m; print(m.version('rovapp'))"
+        installed = runner.output([python, "-c", code])
+        if expected not in ("unknown", installed):
+            raise RovappError(
+                f"installed rovapp {installed}, expected {expected}: pip kept old files"
+            )
+        self.report.changes.append(
+            Change("check", str(self.layout.venv), f"rovapp {installed} installed")
+        )
+        return installed
 
     def _config(self) -> None:
         lay = self.layout

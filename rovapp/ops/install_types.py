@@ -120,7 +120,31 @@ class InstallSource:
         docs = tuple(
             p for p in (project / "docs" / n for n in ("deploy.md", "runbook.md")) if p.is_file()
         )
-        return cls(target, unit, config, docs, str(meta.get("version", "0")), _fingerprint(target))
+        if target.is_file() or "version" not in meta:  # a wheel names its own version
+            version = _built_version(project, target)
+        else:
+            version = str(meta["version"])
+        return cls(target, unit, config, docs, version, _fingerprint(target))
+
+
+def _built_version(project: Path, package: Path) -> str:
+    """The version pip will install: a wheel's from its file name, a checkout's from git.
+
+    rovapp's version is dynamic (setuptools-scm: every commit a distinct one). A checkout's is
+    asked of setuptools-scm if it is importable here; else it is only known once built
+    (``"unknown"``: the installer then reads it back from the venv).
+    """
+    if package.is_file() and package.suffix == ".whl":
+        parts = package.name.split("-")
+        return parts[1] if len(parts) >= 5 else "unknown"
+    try:
+        from setuptools_scm import get_version  # noqa: PLC0415 - optional: stdlib-only installer
+    except ImportError:
+        return "unknown"
+    try:
+        return str(get_version(root=str(project), fallback_version="0.1.0"))
+    except Exception:  # no git, a broken checkout: the venv says after the install
+        return "unknown"
 
 
 def _fingerprint(package: Path) -> str:
@@ -154,6 +178,14 @@ class SystemRunner:
         if result.returncode != 0:
             msg = f"`{' '.join(argv)}` failed with exit status {result.returncode}"
             raise RovappError(msg)
+
+    def output(self, argv: Sequence[str]) -> str:
+        """Run ``argv`` and return its standard output, stripped; raise on a non-zero exit."""
+        result = subprocess.run(list(argv), check=False, capture_output=True, text=True)
+        if result.returncode != 0:
+            msg = f"`{' '.join(argv)}` failed with exit status {result.returncode}: {result.stderr}"
+            raise RovappError(msg)
+        return result.stdout.strip()
 
 
 @dataclass

@@ -110,9 +110,16 @@ class SupervisedDriver(Generic[R]):
             self._ready.set()
 
     def _reject(self, why: str) -> None:
-        """Drop an invalid value: counted, logged at debug level, never published."""
+        """Drop an invalid value: counted, logged at debug level, never published.
+
+        The device answered, so the driver is ready: readiness means "the device talks"; whether
+        what it says is plausible is for the START checks (the supervisor's sensor watches). Out
+        of water on the bench a sonar reads nonsense, and the service must still come up.
+        """
         self._log.debug("sensor.rejected", sensor=self.name, reason=why)
         self._health.reject(why)
+        if self._ready is not None and not self._ready.is_set():
+            self._ready.set()
 
     async def _open(self) -> R:  # pragma: no cover - abstract
         raise NotImplementedError

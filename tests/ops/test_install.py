@@ -139,7 +139,14 @@ def test_command_handler_prints_recorded_commands(
     source: Path, root: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     args = argparse.Namespace(
-        source=source, wheel=None, root=root, dry_run=False, restart=True, python="python3"
+        source=source,
+        wheel=None,
+        root=root,
+        dry_run=False,
+        restart=True,
+        python="python3",
+        wheelhouse=None,
+        force=False,
     )
     assert install_service.run(args) == 0
     out = capsys.readouterr().out
@@ -206,3 +213,54 @@ def test_a_drop_in_that_starts_immediately_is_refused(source: Path, root: Path) 
     # a later drop-in setting it back is what the service runs with: accepted
     (drop_ins / "20-back.toml").write_text('[app]\nstart = "operator"\n')
     _install(source, root)
+
+
+def _pip(installer: Installer) -> list[str]:
+    [argv] = [c for c in installer.report.commands if c[0].endswith("/bin/pip")]
+    return argv
+
+
+def test_same_version_other_contents_is_refused_unless_forced(source: Path, root: Path) -> None:
+    # pip keeps an installed version's files: an "upgrade" to the same version would leave the
+    # old code running while the installer reported an upgrade. Refused, or forced explicitly.
+    _install(source, root)
+    (source / "rovapp" / "__init__.py").write_text('"""rovapp, changed but not re-versioned."""\n')
+    with pytest.raises(
+        UsageError, match=r"1\.0\.0 is already installed from other contents.*--force"
+    ):
+        _install(source, root)
+    forced = Installer(InstallSource.from_checkout(source), root, force=True)
+    forced.run()
+    assert _pip(forced)[:5] == [
+        "/opt/rovapp/venv/bin/pip",
+        "install",
+        "--upgrade",
+        "--force-reinstall",
+        "--no-deps",
+    ]
+    assert "reinstall 1.0.0 (--force)" in {c.detail for c in forced.report.changes}
+
+
+def test_a_new_version_upgrades_and_a_wheelhouse_installs_offline(
+    source: Path, root: Path, tmp_path: Path
+) -> None:
+    _install(source, root)
+    pyproject = source / "pyproject.toml"
+    pyproject.write_text(pyproject.read_text().replace("1.0.0", "1.0.1"))
+    wheels = tmp_path / "wheels"
+    upgrade = Installer(InstallSource.from_checkout(source), root, wheelhouse=wheels)
+    upgrade.run()
+    argv = _pip(upgrade)
+    assert (
+        argv[3:6] == ["--no-index", "--find-links", str(wheels)] and "--force-reinstall" not in argv
+    )
+    assert "upgrade 1.0.0 -> 1.0.1" in {c.detail for c in upgrade.report.changes}
+
+
+def test_versions_of_a_wheel_and_of_this_checkout(source: Path, tmp_path: Path) -> None:
+    wheel = tmp_path / "rovapp-0.1.dev148+g1234abc-py3-none-any.whl"
+    wheel.write_bytes(b"not a real wheel")
+    assert InstallSource.from_checkout(source, wheel).version == "0.1.dev148+g1234abc"
+    # rovapp's own version is dynamic (setuptools-scm): a checkout's comes from git
+    version = InstallSource.from_checkout(REPO).version
+    assert (version.startswith("0.1") and "+g" in version) or version == "0.1.0", version

@@ -217,3 +217,17 @@ async def test_unexpected_reader_failure_ends_the_session_visibly() -> None:
         assert "reader failed: RuntimeError" in driver.health().detail
         await advance(clock, 1.5)
         assert driver.health().state is SensorState.OK
+
+
+async def test_a_device_that_answers_nonsense_is_ready_but_publishes_nothing() -> None:
+    # Out of water on the bench: confidence 0 on every reply. The device talks, so the driver is
+    # ready (the service comes up); nothing is published, so the START checks see a sensor
+    # without valid readings and refuse.
+    script = [*ACKS, *(distance_frame(1500, 0) for _ in range(4))]
+    link = FakeByteLink(ChunkResponder(script))
+    driver, clock = make(FakeOpener([link]))
+    sub = driver._bus.queue(Topics.PING1D, "t")
+    async with running(driver) as ready:
+        await advance(clock, 0.45)
+        assert ready.is_set()
+    assert sub.pending == 0 and driver.health().rejected >= 1
