@@ -9,6 +9,9 @@ and depth RMSE < 0.05 m after settling, corner recall >= 0.95.
 from __future__ import annotations
 
 import json
+import multiprocessing
+import os
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
 
@@ -17,7 +20,7 @@ import pytest
 from rovapp.cli import main
 from rovapp.config import parse_config
 from rovapp.demo import variants
-from rovapp.demo.lockstep import run_lockstep
+from rovapp.demo.lockstep import run_in_lockstep_loop, run_lockstep
 
 SEEDS = range(10)
 
@@ -27,34 +30,46 @@ def _loaded(data: dict[str, Any], seed: int, direction: str) -> Any:
     return parse_config(variants.apply(data, overrides), "config.toml")
 
 
+def _mission(data: dict[str, Any], seed: int, direction: str) -> tuple[int, dict[str, Any], bool]:
+    """One full mission in a worker process: (seed, summary, neutral and disarmed at the end)."""
+    result = run_in_lockstep_loop(
+        run_lockstep(_loaded(data, seed, direction), max_sim_s=1800.0, step_s=1.0)
+    )
+    safe = not result.runner.autopilot.armed and set(result.runner.sim.motor_pwm) == {1500.0}
+    summary = {k: v for k, v in result.summary.items() if k != "start_pose"}
+    return seed, {**summary, "exit_status": result.exit_status}, safe
+
+
 @pytest.mark.slow
 @pytest.mark.timeout(1200)
 @pytest.mark.parametrize("direction", ["1-2-3-4", "4-3-2-1"])
-async def test_missions_from_ten_random_starts(
-    shipped_config: dict[str, Any], direction: str
-) -> None:
+def test_missions_from_ten_random_starts(shipped_config: dict[str, Any], direction: str) -> None:
     # Per run: every circuit, no collision, the RMSE targets, neutral and disarmed at the end.
-    # Corner recall is judged over the ten runs together (16 corners a run, 160 in all).
+    # Corner recall is judged over the ten runs together (16 corners a run, 160 in all). The
+    # runs are independent and deterministic for their seed: one worker process per core
+    # (spawned: a fresh interpreter, no event loop or thread of pytest's inherited).
     detected = missed = 0
     failures = []
-    for seed in SEEDS:
-        result = await run_lockstep(_loaded(shipped_config, seed, direction), max_sim_s=1800.0)
-        s = result.summary
+    workers = max(1, min(len(SEEDS), os.cpu_count() or 1))
+    spawn = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(workers, mp_context=spawn) as pool:
+        runs = [pool.submit(_mission, shipped_config, seed, direction) for seed in SEEDS]
+        results = [run.result() for run in runs]
+    for seed, s, safe in results:
         detected += s["corners"]["detected"]
         missed += s["corners"]["missed"]
         ok = (
-            result.exit_status == 0
+            s["exit_status"] == 0
             and s["circuits_completed"] == s["circuits_planned"] == 4
             and s["collisions"] == 0
             and s["wall_distance_rmse_m"] is not None
             and s["wall_distance_rmse_m"] < 0.08
             and s["depth_rmse_m"] is not None
             and s["depth_rmse_m"] < 0.05
-            and not result.runner.autopilot.armed
-            and set(result.runner.sim.motor_pwm) == {1500.0}
+            and safe
         )
         if not ok:
-            failures.append((seed, {k: s[k] for k in s if k != "start_pose"}))
+            failures.append((seed, s))
     assert not failures, failures
     recall = detected / (detected + missed)
     assert recall >= 0.95, (detected, missed)
