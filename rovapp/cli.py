@@ -19,6 +19,8 @@ __all__ = ["COMMANDS", "build_parser", "main"]
 #: Sub-command modules, in the order ``--help`` lists them.
 COMMANDS: tuple[str, ...] = (
     "demo",
+    "sweep",
+    "tune",
     "run",
     "sim",
     "probe",
@@ -60,7 +62,16 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 #: Import names of optional dependencies → the extra that installs them.
-OPTIONAL_MODULES = {"sklearn": "train", "matplotlib": "train", "pyit2fls": "train"}
+OPTIONAL_MODULES = {
+    "sklearn": "train",
+    "matplotlib": "train",
+    "pyit2fls": "train",
+    "distributed": "sweep",
+    "dask": "sweep",
+    "optuna": "sweep",
+    "rich": "sweep",
+    "tomli_w": "sweep",
+}
 
 
 def main(argv: Sequence[str] | None = None) -> int:

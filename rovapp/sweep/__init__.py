@@ -1,0 +1,1 @@
+"""Sweeps and tuning: many deterministic lockstep demo runs, on this machine or a Dask cluster."""
