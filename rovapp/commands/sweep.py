@@ -12,7 +12,16 @@ __all__ = ["add_executor_arguments", "register"]
 
 
 def add_executor_arguments(parser: argparse.ArgumentParser) -> None:
-    """``--jobs`` and ``--cluster`` (shared with ``rovapp tune``)."""
+    """``--jobs``, ``--cluster`` and ``--spec-set`` (shared with ``rovapp tune``)."""
+    parser.add_argument(
+        "--spec-set",
+        dest="spec_sets",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="set one spec value over the file (repeatable), as --set does for configs: "
+        "e.g. --spec-set sweep.max_sim_s=60 --spec-set tune.trials=2 for a pilot",
+    )
     where = parser.add_mutually_exclusive_group()
     where.add_argument(
         "--jobs",
@@ -36,8 +45,8 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     parser = sub.add_parser(
         "sweep",
         help="run lockstep demo missions over seeds, noise, controllers, config keys; report",
-        usage="rovapp sweep [-h] [--jobs N | --cluster ADDRESS] [--out DIR] [--no-progress] "
-        "SPEC\n       rovapp sweep report DIR",
+        usage="rovapp sweep [-h] [--jobs N | --cluster ADDRESS] [--spec-set KEY=VALUE] "
+        "[--out DIR] [--no-progress] SPEC\n       rovapp sweep report DIR",
         description="rovapp sweep SPEC: run one lockstep `rovapp demo` mission per cell of the "
         "spec (a TOML file: the base config, the axes - seeds, noise scales, controller "
         "kinds, directions, the obstacle variant, any config key with a list of values or a "
@@ -80,7 +89,13 @@ def _run(args: argparse.Namespace) -> int:
 
     executor = make_executor(args.jobs, args.cluster)
     try:
-        outcome = run_sweep(Path(args.spec), executor, out=args.out, progress=not args.no_progress)
+        outcome = run_sweep(
+            Path(args.spec),
+            executor,
+            out=args.out,
+            progress=not args.no_progress,
+            sets=args.spec_sets,
+        )
     finally:
         executor.close()
     print(

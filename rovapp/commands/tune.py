@@ -46,7 +46,13 @@ def _run(args: argparse.Namespace) -> int:
 
     executor = make_executor(args.jobs, args.cluster)
     try:
-        outcome = run_tune(args.spec, executor, out=args.out, progress=not args.no_progress)
+        outcome = run_tune(
+            args.spec,
+            executor,
+            out=args.out,
+            progress=not args.no_progress,
+            sets=args.spec_sets,
+        )
     finally:
         executor.close()
     params = ", ".join(

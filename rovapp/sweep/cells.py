@@ -21,6 +21,7 @@ from rovapp.config import read_toml
 from rovapp.config_layers import ConfigSpec, Layer, Layered, load_layered, merge_layers
 from rovapp.demo import variants
 from rovapp.errors import ConfigError
+from rovapp.packaged import resolve_path
 from rovapp.sweep.spec import Arm, SweepSpec, resolve
 
 __all__ = ["Base", "Cell", "cell_data", "expand", "load_base"]
@@ -54,7 +55,8 @@ def load_base(spec_path: Path, spec: SweepSpec) -> Base:
     loaded = load_layered(ConfigSpec(files, tuple(spec.sweep.set)))
     arm_layers = {
         arm.name: tuple(
-            Layer(str(p), read_toml(p)) for p in (resolve(spec_path, f) for f in arm.config)
+            Layer(str(p), read_toml(resolve_path(str(p))))
+            for p in (resolve(spec_path, f) for f in arm.config)
         )
         for arm in spec.arms
     }

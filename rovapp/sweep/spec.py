@@ -7,7 +7,7 @@ naming the spec file, the key, the value and the rule, as for rovapp's own confi
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
@@ -21,8 +21,10 @@ from pydantic import (
 )
 
 from rovapp.config import format_validation_error, read_toml
+from rovapp.config_layers import Layer, merge_layers, parse_set
 from rovapp.errors import ConfigError
 from rovapp.models import StrictModel
+from rovapp.packaged import PACKAGE_PREFIX
 from rovapp.sweep.metrics import METRICS
 
 __all__ = [
@@ -229,22 +231,35 @@ class SweepSpec(StrictModel):
         return v
 
 
-def load_spec(path: Path) -> tuple[SweepSpec, Mapping[str, Any]]:
-    """Read and validate a spec file; also returns its raw data (``[tune]`` is checked later).
+def load_spec(path: Path, sets: Sequence[str] = ()) -> SweepSpec:
+    """Read and validate a spec file, with ``--spec-set KEY=VALUE`` values over it.
+
+    The sets are config layers (:mod:`rovapp.config_layers`): ``tune.trials=2`` or
+    ``sweep.max_sim_s=60`` for a pilot of a shipped spec. ``[tune]`` is checked by rovapp tune.
 
     Raises:
-        ConfigError: naming ``path``, the key, the bad value and the rule (exit status 2).
+        ConfigError: naming ``path`` (or the ``--spec-set``), the key, the bad value and the
+            rule (exit status 2).
     """
-    data = read_toml(path)
+    over = [Layer(f"--spec-set {s}", parse_set(s).data) for s in sets]
+    layered = merge_layers([Layer(str(path), read_toml(path)), *over])
     try:
-        return SweepSpec.model_validate(data), data
+        return SweepSpec.model_validate(layered.data)
     except ValidationError as exc:
-        raise format_validation_error(str(path), exc, model=SweepSpec) from None
+        raise format_validation_error(
+            str(path), exc, model=SweepSpec, source_of=layered.source_of
+        ) from None
 
 
 def resolve(spec_path: Path, relative: str) -> Path:
-    """A path of the spec, relative to the spec file's directory (absolute paths unchanged)."""
-    p = Path(relative)
+    """A path of the spec, relative to the spec file's directory.
+
+    Absolute paths and ``package:NAME`` (a file shipped in rovapp, :mod:`rovapp.packaged`)
+    are left as they are.
+    """
+    if relative.startswith(PACKAGE_PREFIX):
+        return Path(relative)
+    p = Path(relative).expanduser()
     return p if p.is_absolute() else spec_path.parent / p
 
 

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import shutil
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -49,13 +48,15 @@ def check_cells(spec_path: Path, cells: Sequence[Cell]) -> None:
             ) from None
 
 
-def plan(spec_path: Path, out: Path | None = None) -> tuple[SweepSpec, list[Cell], Path]:
+def plan(
+    spec_path: Path, out: Path | None = None, sets: Sequence[str] = ()
+) -> tuple[SweepSpec, list[Cell], Path]:
     """Read the spec and its configs, expand and validate the cells, choose the output dir.
 
     Raises:
         ConfigError: the spec, a config it names, or a cell's config is invalid.
     """
-    spec, _ = load_spec(spec_path)
+    spec = load_spec(spec_path, sets)
     base = load_base(spec_path, spec)
     cells = expand(spec, base, spec_file=str(spec_path))
     check_cells(spec_path, cells)
@@ -79,21 +80,30 @@ def tasks_of(spec: SweepSpec, cells: Sequence[Cell], source: str) -> list[CellTa
     ]
 
 
+def _record_spec(spec_path: Path, sets: Sequence[str], directory: Path) -> None:
+    # what ran, for the record: the spec as written, and the --spec-set values over it
+    text = spec_path.read_text(encoding="utf-8")
+    if sets:
+        text += "\n# --spec-set over the file above:\n" + "".join(f"#   {s}\n" for s in sets)
+    (directory / "spec.toml").write_text(text, encoding="utf-8")
+
+
 def run_sweep(
     spec_path: Path,
     executor: Executor,
     *,
     out: Path | None = None,
     progress: bool = True,
+    sets: Sequence[str] = (),
 ) -> SweepOutcome:
     """Run every cell of the spec not yet done in its output directory; write the table.
 
     The table is written also when the sweep is interrupted (Ctrl-C): it then holds the runs
     finished so far, and a rerun goes on from there.
     """
-    spec, cells, directory = plan(spec_path, out)
+    spec, cells, directory = plan(spec_path, out, sets)
     directory.mkdir(parents=True, exist_ok=True)
-    shutil.copyfile(spec_path, directory / "spec.toml")
+    _record_spec(spec_path, sets, directory)
     done = store.done_ids(directory)
     todo = [c for c in cells if c.cell_id not in done]
     ok = failed = 0

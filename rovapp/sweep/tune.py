@@ -142,8 +142,8 @@ def run_value(result: CellResult, tune: TuneSection) -> float:
     return sum(w * float(v) for w, v in zip(tune.objective.values(), values, strict=True))
 
 
-def _load(spec_path: Path) -> tuple[SweepSpec, TuneSection]:
-    spec, _ = load_spec(spec_path)
+def _load(spec_path: Path, sets: Sequence[str]) -> tuple[SweepSpec, TuneSection]:
+    spec = load_spec(spec_path, sets)
     if spec.tune is None:
         raise ConfigError(str(spec_path), "tune: the [tune] table is missing (see docs/sweeps.md)")
     try:
@@ -178,7 +178,12 @@ def _nested(dotted: Mapping[str, Any]) -> dict[str, Any]:
 
 
 def run_tune(
-    spec_path: Path, executor: Executor, *, out: Path | None = None, progress: bool = True
+    spec_path: Path,
+    executor: Executor,
+    *,
+    out: Path | None = None,
+    progress: bool = True,
+    sets: Sequence[str] = (),
 ) -> TuneOutcome:
     """Run (or resume) the study of ``spec_path``; write the best values as TOML.
 
@@ -193,7 +198,7 @@ def run_tune(
     """
     import optuna
 
-    spec, tune = _load(spec_path)
+    spec, tune = _load(spec_path, sets)
     base = load_base(spec_path, spec)
     seeds = tune.seed_list()
     template = expand(

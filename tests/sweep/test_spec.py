@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import tomllib
 from pathlib import Path
 
 import pytest
@@ -70,6 +71,17 @@ def test_a_cell_with_an_invalid_config_names_the_spec_and_the_cell(
     assert not (spec.parent / "out").exists()  # nothing ran
 
 
+def test_spec_set_overrides_the_file_and_is_named_in_errors(
+    write_spec: SpecWriter, capsys: pytest.CaptureFixture[str]
+) -> None:
+    spec_path = write_spec("[axes]\nseed = [1, 2]\n")
+    spec = load_spec(spec_path, ["axes.seed=[5, 6, 7]", "sweep.max_sim_s=60"])
+    assert spec.axes.seeds() == [5, 6, 7] and spec.sweep.max_sim_s == 60
+    assert main(["sweep", str(spec_path), "-j", "1", "--spec-set", "axes.noise=[0]"]) == 2
+    err = capsys.readouterr().err
+    assert "--spec-set axes.noise=[0]: axes.noise = [0]" in err
+
+
 def test_a_missing_base_config_is_named(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     spec = tmp_path / "s.toml"
     spec.write_text('[sweep]\nbase = ["nowhere.toml"]\nout = "o"\n', encoding="utf-8")
@@ -84,7 +96,7 @@ def test_cells_are_the_product_of_the_axes_per_arm(write_spec: SpecWriter) -> No
         '[axes.keys]\n"behaviours.edge.controller.gu" = [0.5, 0.62]\n'
         '[[arms]]\nname = "a"\n[[arms]]\nname = "b"\ncontroller = "pid"\n'
     )
-    spec, _ = load_spec(spec_path)
+    spec = load_spec(spec_path)
     cells = expand(spec, load_base(spec_path, spec))
     assert len(cells) == 2 * 3 * 2 * 2 * 2
     assert len({c.cell_id for c in cells}) == len(cells)
@@ -111,6 +123,14 @@ def test_cells_are_the_product_of_the_axes_per_arm(write_spec: SpecWriter) -> No
     )
     other = expand(spec2, load_base(spec_path, spec2))
     assert not {c.cell_id for c in other} & {c.cell_id for c in cells}
+
+
+def test_the_base_can_be_the_packaged_config(tmp_path: Path) -> None:
+    spec_path = tmp_path / "s.toml"
+    spec_path.write_text('[sweep]\nbase = ["package:config.toml"]\nout = "o"\n', encoding="utf-8")
+    _, cells, out = plan(spec_path)
+    assert out == tmp_path / "o" and len(cells) == 1
+    assert cells[0].data["mission"] == tomllib.loads((ROOT / "config.toml").read_text())["mission"]
 
 
 def test_distribution_values_are_reproducible_and_in_range() -> None:
