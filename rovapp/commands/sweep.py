@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from contextlib import closing
 from pathlib import Path
 
 from rovapp.errors import UsageError
@@ -12,7 +13,15 @@ __all__ = ["add_executor_arguments", "register"]
 
 
 def add_executor_arguments(parser: argparse.ArgumentParser) -> None:
-    """``--jobs``, ``--cluster`` and ``--spec-set`` (shared with ``rovapp tune``)."""
+    """``--jobs``, ``--cluster``, ``--spec-set``, ``--out``, ``--no-progress`` (also tune's)."""
+    parser.add_argument(
+        "--out",
+        type=Path,
+        default=None,
+        metavar="DIR",
+        help="output directory (default: the spec's [sweep] out)",
+    )
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     parser.add_argument(
         "--spec-set",
         dest="spec_sets",
@@ -60,14 +69,6 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         "metric against each axis (DIR/report.md, DIR/cells.csv, DIR/plots/).",
     )
     add_executor_arguments(parser)
-    parser.add_argument(
-        "--out",
-        type=Path,
-        default=None,
-        metavar="DIR",
-        help="output directory (default: the spec's)",
-    )
-    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     parser.add_argument("spec", metavar="SPEC", help="the sweep spec (TOML), or 'report'")
     parser.add_argument("directory", nargs="?", type=Path, help=argparse.SUPPRESS)
     parser.set_defaults(handler=_run)
@@ -87,8 +88,7 @@ def _run(args: argparse.Namespace) -> int:
     from rovapp.sweep.executors import make_executor
     from rovapp.sweep.sweeper import run_sweep
 
-    executor = make_executor(args.jobs, args.cluster)
-    try:
+    with closing(make_executor(args.jobs, args.cluster)) as executor:
         outcome = run_sweep(
             Path(args.spec),
             executor,
@@ -96,8 +96,6 @@ def _run(args: argparse.Namespace) -> int:
             progress=not args.no_progress,
             sets=args.spec_sets,
         )
-    finally:
-        executor.close()
     print(
         f"{outcome.cells} cells: {outcome.ok} run now, {outcome.skipped} done before, "
         f"{outcome.failed} failed; table {outcome.table}",

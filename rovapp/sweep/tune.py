@@ -166,17 +166,6 @@ def _suggest(trial: Any, key: str, p: Param) -> Any:
     return trial.suggest_float(key, p.low, p.high, step=p.step, log=p.log)
 
 
-def _nested(dotted: Mapping[str, Any]) -> dict[str, Any]:
-    out: dict[str, Any] = {}
-    for key, value in dotted.items():
-        node = out
-        *parents, leaf = key.split(".")
-        for part in parents:
-            node = node.setdefault(part, {})
-        node[leaf] = value
-    return out
-
-
 def run_tune(
     spec_path: Path,
     executor: Executor,
@@ -298,7 +287,7 @@ def _write_best(
         f"# rovapp tune {spec_path.name}: trial {best.number}, objective {best.value:.6g}\n"
         f"# (mean over the training seeds; lower is better)\n"
     )
-    overlay.write_text(head + tomli_w.dumps(_nested(best.params)), encoding="utf-8")
+    overlay.write_text(head + tomli_w.dumps(variants.apply({}, best.params)), encoding="utf-8")
     data = dict(base.layered.data)
     kinds = spec.axes.controller
     if kinds and kinds[0] != "base":

@@ -109,3 +109,25 @@ def test_bad_tune_spec_is_one_message_and_exit_2(
     err = capsys.readouterr().err
     assert err.count("rovapp: error:") == 1 and str(spec) in err and fragment in err
     assert "Traceback" not in err
+
+
+@pytest.mark.parametrize("kind", ["it2", "t1", "pid"])
+def test_the_shipped_fair_comparison_specs_are_valid(kind: str) -> None:
+    """bench/fair: the three studies have one budget, and their search spaces are valid."""
+    from rovapp.sweep.cells import expand, load_base
+    from rovapp.sweep.spec import load_spec
+    from rovapp.sweep.tune import _check_bounds, _load
+
+    path = ROOT / "bench" / "fair" / f"tune-{kind}.toml"
+    spec, tune = _load(path, ())
+    assert spec.axes.controller == [kind]
+    budget = (tune.trials, tune.seed_list(), spec.axes.direction, spec.axes.noise, tune.objective)
+    _, reference = _load(ROOT / "bench" / "fair" / "tune-it2.toml", ())
+    assert budget[0:2] == (reference.trials, reference.seed_list())
+    assert budget[4] == reference.objective and tune.sampler_seed == reference.sampler_seed
+    cells = expand(spec, load_base(path, spec))
+    _check_bounds(path, cells, tune)  # every corner of the search space is a valid config
+    evaluation = load_spec(ROOT / "bench" / "fair" / "eval.toml")
+    assert len(evaluation.axes.seeds()) >= 20
+    assert not set(evaluation.axes.seeds()) & set(tune.seed_list())  # fresh seeds
+    assert f"out/tune-{kind}/best.toml" in [c for a in evaluation.arms for c in a.config]
