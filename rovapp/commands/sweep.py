@@ -65,7 +65,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         "cells done (resume after a crash or Ctrl-C) and retries the failed ones; a failed "
         "run records its error and the sweep goes on. Exit 0 when every run finished, 1 "
         "when one failed, 2 for a bad spec.  rovapp sweep report DIR: per-cell means with "
-        "95%% t confidence intervals, success rates with Wilson intervals, and plots of each "
+        "95 % t confidence intervals, success rates with Wilson intervals, and plots of each "
         "metric against each axis (DIR/report.md, DIR/cells.csv, DIR/plots/).",
     )
     add_executor_arguments(parser)
