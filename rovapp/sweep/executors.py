@@ -8,6 +8,7 @@ library's, the cluster Dask's (see docs/sweeps.md for why Dask and not Ray).
 from __future__ import annotations
 
 import multiprocessing
+import threading
 from collections.abc import Iterator, Sequence
 from concurrent.futures import Future, ProcessPoolExecutor, as_completed
 from typing import Any, Protocol
@@ -62,15 +63,16 @@ class PoolExecutor:
     def __init__(self, jobs: int) -> None:
         self.width = jobs
         self._pool: ProcessPoolExecutor | None = None
+        self._lock = threading.Lock()  # rovapp tune's trial threads share the pool
 
     def run(self, tasks: Sequence[CellTask]) -> Iterator[CellResult]:
         """Run ``tasks`` on the pool (started on first use)."""
-        if self._pool is None:
-            context = multiprocessing.get_context("spawn")
-            self._pool = ProcessPoolExecutor(max_workers=self.width, mp_context=context)
-        futures: dict[Future[CellResult], CellTask] = {
-            self._pool.submit(run_cell, t): t for t in tasks
-        }
+        with self._lock:
+            if self._pool is None:
+                context = multiprocessing.get_context("spawn")
+                self._pool = ProcessPoolExecutor(max_workers=self.width, mp_context=context)
+            pool = self._pool
+        futures: dict[Future[CellResult], CellTask] = {pool.submit(run_cell, t): t for t in tasks}
         try:
             for future in as_completed(futures):
                 try:

@@ -29,7 +29,7 @@ from pydantic import Field, ValidationError, field_validator, model_validator
 
 from rovapp.config import format_validation_error
 from rovapp.demo import variants
-from rovapp.errors import ConfigError, RovappError
+from rovapp.errors import ConfigError, RovappError, UsageError
 from rovapp.models import StrictModel
 from rovapp.sweep import store
 from rovapp.sweep.cells import Cell, expand, load_base
@@ -188,6 +188,11 @@ def run_tune(
     import optuna
 
     spec, tune = _load(spec_path, sets)
+    if tune.parallel_trials > 1 and executor.width < 2:
+        raise UsageError(
+            f"{spec_path}: tune.parallel_trials = {tune.parallel_trials} needs runs in "
+            "parallel: --jobs 2 or more, or --cluster"
+        )
     base = load_base(spec_path, spec)
     seeds = tune.seed_list()
     template = expand(

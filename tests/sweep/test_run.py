@@ -165,3 +165,16 @@ def test_sweep_command_end_to_end(
     assert "1 cells: 1 run now, 0 done before, 0 failed" in err
     assert main(["sweep", str(spec), "--jobs", "1", "--no-progress"]) == 0
     assert "1 cells: 0 run now, 1 done before" in capsys.readouterr().err
+
+
+def test_the_process_pool_gives_the_serial_results(serial_sweep: Path, tmp_path: Path) -> None:
+    from rovapp.sweep.executors import PoolExecutor
+
+    pool = PoolExecutor(2)
+    try:
+        outcome = run_sweep(serial_sweep, pool, out=tmp_path / "pool", progress=False)
+    finally:
+        pool.close()
+    assert (outcome.ok, outcome.failed) == (3, 0)
+    local = store.read_table(serial_sweep.parent / "out")
+    assert comparable(store.read_table(tmp_path / "pool")) == comparable(local)
