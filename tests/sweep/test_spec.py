@@ -143,7 +143,7 @@ def test_distribution_values_are_reproducible_and_in_range() -> None:
 
 
 def test_a_base_cell_is_the_demo_run_of_the_same_seed(write_spec: SpecWriter) -> None:
-    """Cell configs are the demo's: --seed/--direction, and --compare's controller and noise."""
+    """Cell configs are the demo's: --seed, --direction, --obstacle, --compare's variants."""
     import tomllib
 
     from rovapp.commands.demo import _variant
@@ -152,7 +152,7 @@ def test_a_base_cell_is_the_demo_run_of_the_same_seed(write_spec: SpecWriter) ->
 
     spec_path = write_spec(
         '[axes]\nseed = [7]\ndirection = ["4-3-2-1"]\ncontroller = ["base", "t1"]\n'
-        "noise = [1.0, 6.0]\n"
+        "noise = [1.0, 6.0]\nobstacle = [false, true]\n"
     )
     _, cells, _ = plan(spec_path)
     layered = load_layered(ConfigSpec((ROOT / "config.toml",))).layered
@@ -163,5 +163,8 @@ def test_a_base_cell_is_the_demo_run_of_the_same_seed(write_spec: SpecWriter) ->
             extra |= variants.controller_overrides("t1", data)
         if cell.params["noise"] != 1.0:
             extra |= variants.noise_overrides(6.0, data)
-        demo = _variant(data, layered, 7, "4-3-2-1", extra)
-        assert parse_config(dict(cell.data), "<cell>").root == demo.root, cell.params
+        demo = _variant(data, layered, 7, "4-3-2-1", extra, obstacle=cell.params["obstacle"])
+        ours = parse_config(dict(cell.data), "<cell>")
+        assert ours.root == demo.root, cell.params
+        assert [b.name for b in ours.behaviours] == [b.name for b in demo.behaviours]
+    assert len(cells) == 8 and any("obstacle" in c.data["behaviours"] for c in cells)
