@@ -30,7 +30,7 @@ arbiter|rovapp/arbiter.py|tests/navigation/test_arbiter.py
 mission|rovapp/mission.py|tests/navigation/test_mission.py
 control|rovapp/control.py|tests/navigation/test_control.py tests/navigation/test_closed_loop.py
 fuzzy|rovapp/fuzzy/controllers.py|tests/navigation/test_controllers.py tests/fuzzy
-ping|rovapp/ping_protocol.py|tests/sensors/test_ping_checksum.py tests/sensors/test_ping1d.py tests/sensors/test_ping360.py tests/sensors/test_ping_streams.py tests/fuzz/test_wire_parsers.py
+ping|rovapp/ping_protocol.py|tests/sensors/test_ping_checksum.py tests/sensors/test_ping_framing.py tests/sensors/test_ping1d.py tests/sensors/test_ping360.py tests/sensors/test_ping_streams.py tests/fuzz/test_wire_parsers.py
 lifecycle|rovapp/lifecycle/*|tests/lifecycle
 takeover|rovapp/lifecycle/takeover.py|tests/lifecycle/test_takeover_watch.py
 "
