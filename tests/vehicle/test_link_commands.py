@@ -245,3 +245,27 @@ async def test_all_streams_accepted_logs_no_warning() -> None:
             results = (await call(rig, rig.link.request_streams())).result()
         assert results == {"ATTITUDE": 0}
         assert [e for e in logs if e["event"] == "stream requests not accepted"] == []
+
+
+@pytest.mark.parametrize("what", ["arm", "mode"])
+async def test_an_unanswered_command_names_itself_in_the_timeout_and_the_log(what: str) -> None:
+    fake = ScriptedArduSub()
+    fake.script[(ARM_DISARM, 1.0)] = (None, "")
+    fake.script[(SET_MODE, 1.0)] = (None, "")
+    async with fake_rig(fake=fake) as rig:
+        await link_up(rig)
+        coro = rig.link.arm() if what == "arm" else rig.link.set_mode("stabilize")
+        with capture_logs() as logs:
+            err = (await call(rig, coro)).exception()
+        label = "arm" if what == "arm" else "set mode STABILIZE"
+        assert isinstance(err, CommandTimeoutError)
+        assert str(err) == f"{label}: no answer after 4 attempt(s), 0.50 s each"
+        lost = [e for e in logs if e["event"] == "no COMMAND_ACK"]
+        assert [e["what"] for e in lost] == [label] * 4
+
+
+async def test_a_forced_arm_says_so_on_the_wire() -> None:
+    async with fake_rig() as rig:
+        await link_up(rig)
+        (await call(rig, rig.link.arm(force=True))).result()
+        assert sent(rig, ARM_DISARM)[-1][1][:2] == (1.0, 21196.0)
