@@ -36,16 +36,18 @@ def events(logs: list[dict[str, Any]], name: str) -> list[dict[str, Any]]:
 
 
 class DenyingArduSub(FakeArduSub):
-    """Refuses a plain disarm with 2 DENIED (``deny_forced``: a forced one too)."""
+    """Refuses a plain disarm with 2 DENIED (``deny_forced``: a forced one too; ``mute_forced``:
+    a forced one is never answered)."""
 
     deny_forced = False
+    mute_forced = False
 
     def _command(self, msg: Any, src: tuple[int, int], now: float) -> list[bytes]:
         if int(msg.command) == DISARM and msg.param1 == 0.0:
             forced = msg.param2 == 21196.0
-            if not forced or self.deny_forced:
+            if not forced or self.deny_forced or self.mute_forced:
                 self.commands.append((now, DISARM, (msg.param1, msg.param2, 0, 0, 0, 0, 0)))
-                return [self._ack(DISARM, 2, src)]
+                return [] if forced and self.mute_forced else [self._ack(DISARM, 2, src)]
         return super()._command(msg, src, now)
 
 
@@ -130,14 +132,40 @@ async def test_a_refused_disarm_is_forced() -> None:
     async with fake_rig(fake=DenyingArduSub()) as rig:
         await arm(rig)
         stage, task = start(rig)
+        await drive(rig, 0.3, surge=0.4)
         with capture_logs() as logs:
-            await drive(rig, 0.3, surge=0.4)
+            t0 = rig.clock.now()
+            done = asyncio.create_task(stage.safe_stop())
+            await run_until(rig.clock, done.done, step=0.01)
+            assert rig.clock.now() - t0 <= 0.02  # done at the forced ACK: no HEARTBEAT wait
             stage.request_stop()
             await run_until(rig.clock, task.done)
         # First the plain disarm (DENIED), then param2 = 21196 (forced), nothing more.
         assert [p[1] for _, p in disarms(rig)] == [0.0, 21196.0]
         assert not rig.fake.armed
         assert events(logs, "disarm on stop failed") == []
+
+
+async def test_an_unanswered_forced_disarm_is_sent_twice_0_2_s_apart_then_logged() -> None:
+    fake = DenyingArduSub()
+    fake.mute_forced = True
+    async with fake_rig(fake=fake) as rig:
+        await arm(rig)
+        stage, task = start(rig)
+        await drive(rig, 0.3, surge=0.4)
+        with capture_logs() as logs:
+            t0 = rig.clock.now()
+            done = asyncio.create_task(stage.safe_stop())
+            await run_until(rig.clock, done.done, step=0.01)
+            took = rig.clock.now() - t0
+        sent = disarms(rig)
+        assert [p[1] for _, p in sent] == [0.0, 21196.0, 21196.0]
+        assert sent[2][0] - sent[1][0] == pytest.approx(0.2, abs=0.011)
+        assert took == pytest.approx(0.4, abs=0.03)
+        (failed,) = events(logs, "disarm on stop failed")
+        assert failed["error"] == "disarm: no answer after 2 attempt(s), 0.20 s each"
+        task.cancel()
+        await run_until(rig.clock, task.done)
 
 
 async def test_a_disarm_refused_even_forced_is_logged_and_retried_at_the_exit() -> None:
