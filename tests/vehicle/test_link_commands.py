@@ -44,9 +44,17 @@ class ScriptedArduSub(FakeArduSub):
         self.script: dict[tuple[int, float], tuple[int | None, str]] = {}
         #: accept arm/disarm/mode but never show it in the HEARTBEAT
         self.frozen = False
+        #: command -> how many of its next frames go unanswered (then answered as usual)
+        self.drop_first: dict[int, int] = {}
+        #: (command, confirmation) of every COMMAND_LONG received
+        self.confirmations: list[tuple[int, int]] = []
 
     def _command(self, msg: Any, src: tuple[int, int], now: float) -> list[bytes]:
         key = (int(msg.command), float(msg.param1))
+        self.confirmations.append((key[0], int(msg.confirmation)))
+        if self.drop_first.get(key[0], 0) > 0:
+            self.drop_first[key[0]] -= 1
+            return []
         if key in self.script:
             result, text = self.script[key]
             params = tuple(float(getattr(msg, f"param{i}")) for i in range(1, 8))
@@ -269,3 +277,32 @@ async def test_a_forced_arm_says_so_on_the_wire() -> None:
         await link_up(rig)
         (await call(rig, rig.link.arm(force=True))).result()
         assert sent(rig, ARM_DISARM)[-1][1][:2] == (1.0, 21196.0)
+
+
+async def test_every_resend_counts_up_the_confirmation_field() -> None:
+    """MAVLink: ``confirmation`` is 0 on the first send and counts the retransmissions."""
+    fake = ScriptedArduSub()
+    config = VehicleConfig(streams={"ATTITUDE": 10.0})
+    async with fake_rig(config, fake=fake) as rig:
+        await link_up(rig)
+        await run_until(rig.clock, lambda: rig.link.streams_requested == 1)
+        fake.confirmations.clear()
+        fake.drop_first = {ARM_DISARM: 2, SET_MODE: 1, SET_INTERVAL: 3}
+        (await call(rig, rig.link.arm())).result()
+        fake.drop_first[ARM_DISARM] = 1
+        (await call(rig, rig.link.disarm())).result()
+        (await call(rig, rig.link.set_mode("stabilize"))).result()
+        assert (await call(rig, rig.link.request_streams())).result() == {"ATTITUDE": 0}
+        assert fake.confirmations == [
+            (ARM_DISARM, 0),
+            (ARM_DISARM, 1),
+            (ARM_DISARM, 2),
+            (ARM_DISARM, 0),
+            (ARM_DISARM, 1),
+            (SET_MODE, 0),
+            (SET_MODE, 1),
+            (SET_INTERVAL, 0),
+            (SET_INTERVAL, 1),
+            (SET_INTERVAL, 2),
+            (SET_INTERVAL, 3),
+        ]
