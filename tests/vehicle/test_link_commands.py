@@ -240,6 +240,8 @@ async def test_stream_requests_at_link_up_and_on_request_report_each_result() ->
         (warning,) = [e for e in logs if e["event"] == "stream requests not accepted"]
         assert warning["results"] == {"SCALED_PRESSURE2": -1, "VFR_HUD": 3}
         assert warning["log_level"] == "warning"
+        lost = [e["what"] for e in logs if e["event"] == "no COMMAND_ACK"]
+        assert lost == ["stream SCALED_PRESSURE2"]
         intervals = {p[0]: p[1] for _, p in sent(rig, SET_INTERVAL)}
         assert intervals[float(message_id("ATTITUDE"))] == 100_000.0  # µs
         assert intervals[float(message_id("SCALED_PRESSURE2"))] == 250_000.0
