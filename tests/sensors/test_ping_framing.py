@@ -36,6 +36,21 @@ def test_a_frame_is_the_documented_layout_with_default_ids_zero() -> None:
     assert encode_frame(5, b"x", src=3, dst=9)[6:8] == b"\x03\x09"
 
 
+def test_ids_and_checksums_above_the_signed_range_are_unsigned_on_the_wire() -> None:
+    payload = b"\xff" * 160  # byte sum 40800 + header: a checksum >= 0x8000
+    frame = encode_frame(1300, payload, src=200, dst=255)
+    assert frame == by_hand(1300, payload, src=200, dst=255)
+    assert int.from_bytes(frame[-2:], "little") >= 0x8000
+    (parsed,) = PingFrameParser().feed(frame)
+    assert (parsed.src_device_id, parsed.dst_device_id, parsed.payload) == (200, 255, payload)
+
+
+def test_a_too_long_header_is_refused_as_soon_as_its_eight_bytes_are_in() -> None:
+    parser = PingFrameParser()
+    assert parser.feed(b"BR" + struct.pack("<HHBB", MAX_PAYLOAD + 1, 1300, 0, 0)) == []
+    assert parser.skipped_bytes == 8
+
+
 def test_the_checksum_wraps_at_16_bits() -> None:
     payload = b"\xff" * 300  # byte sum 76500 + header > 65535
     frame = encode_frame(1300, payload)
