@@ -246,3 +246,54 @@ def test_an_unsigned_session_reports_no_signing() -> None:
     session = MavlinkSession()
     assert session.signs is False and session.signing is None
     assert session.signed_frames_seen == 0
+
+
+KEY = bytes(range(32))
+
+
+def signed_autopilot(timestamp: int = 5000) -> MavlinkSession:
+    ap = MavlinkSession(
+        source_system=1, source_component=1, target_system=255, target_component=191
+    )
+    ap.enable_signing(KEY, link_id=7, timestamp=timestamp)
+    return ap
+
+
+def test_a_signing_session_signs_with_its_link_id_and_timestamp() -> None:
+    ours = MavlinkSession()
+    ours.enable_signing(KEY, link_id=9, timestamp=123_456)
+    assert ours.signs is True and ours.signing is not None
+    frame = ours.heartbeat()
+    assert frame[2] & 0x01  # incompat flag: signed
+    block = frame[-13:]  # link id, 48-bit timestamp, 48-bit signature
+    assert block[0] == 9
+    assert int.from_bytes(block[1:7], "little") >= 123_456
+    # The autopilot with the same key accepts it.
+    ap = signed_autopilot()
+    assert [m.get_type() for m in ap.receive(frame, 1.0)] == ["HEARTBEAT"]
+
+
+def test_a_signing_session_rejects_unsigned_frames_and_remembers_the_first() -> None:
+    ours = MavlinkSession()
+    ours.enable_signing(KEY, link_id=1, timestamp=1000)
+    ap_plain = autopilot()
+    assert ours.receive(heartbeat(ap_plain), 5.0) == []
+    assert ours.receive(heartbeat(ap_plain), 6.0) == []
+    assert ours.bad_frames == 2 and ours.first_rejected_at == 5.0
+    assert ours.signing is not None and ours.signing.unsigned == 2 and ours.autopilot is None
+    tx = signed_autopilot()._tx
+    got = ours.receive(bytes(tx.heartbeat_encode(12, 3, 209, 19, 4, 3).pack(tx)), 7.0)
+    assert [m.get_type() for m in got] == ["HEARTBEAT"] and ours.autopilot is not None
+    assert ours.signed_frames_seen == 1 and ours.first_rejected_at == 5.0
+    # RADIO_STATUS from the telemetry radio is accepted unsigned, as ArduPilot does.
+    radio = autopilot(51, 68)
+    frame = bytes(radio.radio_status_encode(200, 190, 50, 20, 15, 0, 0).pack(radio))
+    assert ours.receive(frame, 8.0) == [] and ours.foreign == 1 and ours.bad_frames == 2
+
+
+def test_accept_unsigned_lets_every_unsigned_frame_through() -> None:
+    ours = MavlinkSession()
+    ours.enable_signing(KEY, link_id=1, timestamp=1000, accept_unsigned=True)
+    assert [m.get_type() for m in ours.receive(heartbeat(autopilot()), 5.0)] == ["HEARTBEAT"]
+    assert ours.bad_frames == 0 and ours.first_rejected_at is None
+    assert ours.signing is not None and ours.signing.let_through == 1
