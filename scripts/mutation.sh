@@ -22,7 +22,7 @@ MUTMUT_REQUIREMENT="mutmut==3.8.1"
 
 # room | files mutated (globs, space separated) | tests run against them (space separated)
 ROOMS="
-output|rovapp/vehicle/output.py|tests/vehicle tests/lifecycle
+output|rovapp/vehicle/output.py|tests/vehicle
 session|rovapp/vehicle/session.py|tests/vehicle tests/fuzz/test_wire_parsers.py
 commands|rovapp/vehicle/commands.py|tests/vehicle
 safety|rovapp/safety/*|tests/faults/test_supervisor.py tests/faults/test_thrusters.py tests/security/test_signing.py tests/lifecycle

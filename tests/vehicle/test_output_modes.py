@@ -67,6 +67,23 @@ def test_a_driven_channel_8_is_released_with_0_the_others_left_alone() -> None:
     assert driven_channels(cfg) == {"surge": 1, "sway": 2, "heave": 7, "yaw": 8}
 
 
+@pytest.mark.parametrize("sign", [1, -1])
+def test_the_command_clamp_binds_at_plus_minus_one_inside_a_wide_pwm_window(sign: int) -> None:
+    """With pwm_min 1000 / pwm_max 2000 only the ±1 clamp keeps a big command at ±400 µs."""
+    cfg = OutputConfig(
+        pwm_min=1000,
+        pwm_max=2000,
+        surge=DofOutputConfig(channel=5, gain=2.0),
+        sway=DofOutputConfig(channel=6, gain=4.0),
+        heave=DofOutputConfig(channel=3, gain=2.0),
+        yaw=DofOutputConfig(channel=4, gain=2.0, reversed=True),
+    )
+    for dof in (cfg.surge, cfg.sway, cfg.heave, cfg.yaw):
+        flip = -1 if dof.reversed else 1
+        assert dof_pwm(sign * 0.75, dof, cfg) == 1500 + flip * sign * 400
+        assert dof_pwm(sign * 9.0, dof, cfg, -1) == 1500 - flip * sign * 400
+
+
 def test_dof_pwm_without_a_sign_is_the_plain_mapping() -> None:
     cfg = OutputConfig()
     assert dof_pwm(0.5, cfg.surge, cfg) == 1700
@@ -94,6 +111,7 @@ async def test_off_after_drive_sends_neutral_then_release_then_nothing() -> None
         assert released["previous"] == "drive" and released["log_level"] == "info"
         # The listener (the pilot-takeover watch) saw every frame, the release included.
         assert seen == sent_overrides(rig)
+        assert tuple(stage.writer.last) == RELEASE18  # the writer keeps the last frame sent
         # Leaving while off: nothing sent, no disarm (someone else may drive the vehicle).
         with capture_logs() as logs:
             stage.request_stop()
@@ -126,6 +144,11 @@ async def test_neutral_to_off_releases_and_off_to_drive_engages_at_once() -> Non
         assert len(rig.fake.overrides) == count + 1
         assert rig.fake.overrides[-1].channels[4] == 1600
         assert stage.releases == 1
+        # The second hand-over is counted too (``rovapp status``: frames_sent).
+        before = len(sent_overrides(rig))
+        await stage.set_mode(OutputMode.OFF)
+        assert sent_overrides(rig)[before:] == [NEUTRAL18, RELEASE18]
+        assert stage.releases == 2
         task.cancel()
         await run_until(rig.clock, task.done)
 
