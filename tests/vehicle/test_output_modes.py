@@ -121,6 +121,23 @@ async def test_off_after_drive_sends_neutral_then_release_then_nothing() -> None
         assert idle["reason"] == "stop requested"
 
 
+async def test_a_listener_given_to_the_writer_sees_every_frame() -> None:
+    async with fake_rig() as rig:
+        await arm(rig)
+        seen: list[tuple[int, ...]] = []
+        cfg = rig.link.config.output
+        writer = RcOverrideWriter(rig.link, cfg, lambda values: seen.append(tuple(values)))
+        stage = OutputStage(rig.link, rig.bus, rig.clock, cfg, writer=writer)
+        task = asyncio.create_task(stage.run(), name="test.output")
+        rig.tasks.append(task)
+        await drive(rig, 0.3, surge=0.5)
+        await stage.set_mode(OutputMode.OFF)
+        stage.request_stop()
+        await run_until(rig.clock, task.done)
+        assert len(seen) > 5 and seen == sent_overrides(rig)
+        assert seen[-2:] == [NEUTRAL18, RELEASE18]
+
+
 async def test_neutral_to_off_releases_and_off_to_drive_engages_at_once() -> None:
     slow = OutputConfig(rate_hz=2.0)  # a keep-alive only every 0.5 s: "at once" is visible
     async with fake_rig(VehicleConfig(output=slow)) as rig:
