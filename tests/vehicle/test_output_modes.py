@@ -121,6 +121,25 @@ async def test_off_after_drive_sends_neutral_then_release_then_nothing() -> None
         assert idle["reason"] == "stop requested"
 
 
+async def test_engaging_from_off_without_a_command_is_no_watchdog_trip() -> None:
+    """Off sends nothing and drives nothing: a stale command after engaging is no lost one."""
+    async with fake_rig() as rig:
+        await arm(rig)
+        cfg = rig.link.config.output
+        stage = OutputStage(rig.link, rig.bus, rig.clock, cfg, mode=OutputMode.OFF)
+        task = asyncio.create_task(stage.run(), name="test.output")
+        rig.tasks.append(task)
+        with capture_logs() as logs:
+            await rig.clock.advance(0.5)
+            assert sent_overrides(rig) == [] and stage.frames == 0
+            await stage.set_mode(OutputMode.DRIVE)
+            await rig.clock.advance(0.5)
+        assert stage.frames == stage.neutral_frames > 5
+        assert stage.watchdog_trips == 0 and events(logs, "no fresh command: neutral") == []
+        task.cancel()
+        await run_until(rig.clock, task.done)
+
+
 async def test_a_listener_given_to_the_writer_sees_every_frame() -> None:
     async with fake_rig() as rig:
         await arm(rig)

@@ -78,7 +78,9 @@ async def test_a_new_stage_has_sent_and_counted_nothing() -> None:
 async def test_only_a_vehicle_link_has_a_default_writer() -> None:
     async with fake_rig() as rig:
         not_a_link: Any = object()
-        with pytest.raises(TypeError, match="only VehicleLink has a default writer"):
+        with pytest.raises(
+            TypeError, match=r"^only VehicleLink has a default writer; pass writer=$"
+        ):
             OutputStage(not_a_link, rig.bus, rig.clock, OutputConfig())
         writer = RcOverrideWriter(rig.link, OutputConfig())
         stage = OutputStage(not_a_link, rig.bus, rig.clock, OutputConfig(), writer=writer)
