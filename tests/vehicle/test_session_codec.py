@@ -297,3 +297,27 @@ def test_accept_unsigned_lets_every_unsigned_frame_through() -> None:
     assert [m.get_type() for m in ours.receive(heartbeat(autopilot()), 5.0)] == ["HEARTBEAT"]
     assert ours.bad_frames == 0 and ours.first_rejected_at is None
     assert ours.signing is not None and ours.signing.let_through == 1
+
+
+def test_the_default_heartbeat_timeout_is_three_seconds() -> None:
+    session = MavlinkSession()
+    session.receive(heartbeat(autopilot()), 10.0)
+    assert session.link_up(13.0) and not session.link_up(13.001)
+
+
+def test_a_foreign_frame_does_not_hide_the_rest_of_its_datagram() -> None:
+    session = MavlinkSession(decode=["ATTITUDE"])
+    ours, gcs = autopilot(), autopilot(255, 190)
+    broken = bytearray(heartbeat(ours))
+    broken[-1] ^= 0xFF
+    vibration = bytes(ours.vibration_encode(0, 0.1, 0.1, 0.1, 0, 0, 0).pack(ours))
+    datagram = heartbeat(gcs) + bytes(broken) + vibration + heartbeat(ours, base=209)
+    got = session.receive(datagram, 1.0)
+    assert [m.get_type() for m in got] == ["HEARTBEAT"]
+    assert session.autopilot is not None and session.autopilot.armed
+    assert (session.foreign, session.bad_frames, session.skipped, session.received) == (
+        1,
+        1,
+        1,
+        2,
+    )
