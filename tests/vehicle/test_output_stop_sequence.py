@@ -35,6 +35,14 @@ def events(logs: list[dict[str, Any]], name: str) -> list[dict[str, Any]]:
     return [e for e in logs if e["event"] == name]
 
 
+async def timed_safe_stop(rig: Rig, stage: OutputStage) -> tuple[asyncio.Task[None], float]:
+    """Run ``stage.safe_stop()`` to its end in 10 ms steps; the task and the time it took."""
+    t0 = rig.clock.now()
+    done = asyncio.create_task(stage.safe_stop())
+    await run_until(rig.clock, done.done, step=0.01)
+    return done, rig.clock.now() - t0
+
+
 class DenyingArduSub(FakeArduSub):
     """Refuses a plain disarm with 2 DENIED (``deny_forced``: a forced one too; ``mute_forced``:
     a forced one is never answered)."""
@@ -136,10 +144,8 @@ async def test_a_refused_disarm_is_forced() -> None:
         stage, task = start(rig)
         await drive(rig, 0.3, surge=0.4)
         with capture_logs() as logs:
-            t0 = rig.clock.now()
-            done = asyncio.create_task(stage.safe_stop())
-            await run_until(rig.clock, done.done, step=0.01)
-            assert rig.clock.now() - t0 <= 0.02  # done at the forced ACK: no HEARTBEAT wait
+            _, took = await timed_safe_stop(rig, stage)
+            assert took <= 0.02  # done at the forced ACK: no HEARTBEAT wait
             stage.request_stop()
             await run_until(rig.clock, task.done)
         # First the plain disarm (DENIED), then param2 = 21196 (forced), nothing more.
@@ -156,10 +162,7 @@ async def test_an_unanswered_forced_disarm_is_sent_twice_0_2_s_apart_then_logged
         stage, task = start(rig)
         await drive(rig, 0.3, surge=0.4)
         with capture_logs() as logs:
-            t0 = rig.clock.now()
-            done = asyncio.create_task(stage.safe_stop())
-            await run_until(rig.clock, done.done, step=0.01)
-            took = rig.clock.now() - t0
+            _, took = await timed_safe_stop(rig, stage)
         sent = disarms(rig)
         assert [p[1] for _, p in sent] == [0.0, 21196.0, 21196.0]
         assert sent[2][0] - sent[1][0] == pytest.approx(0.2, abs=0.011)
@@ -198,10 +201,7 @@ async def test_an_unanswered_disarm_is_sent_twice_0_2_s_apart_then_logged() -> N
         stage, task = start(rig)
         await drive(rig, 0.3, yaw=0.4)
         with capture_logs() as logs:
-            t0 = rig.clock.now()
-            done = asyncio.create_task(stage.safe_stop())
-            await run_until(rig.clock, done.done, step=0.01)
-            took = rig.clock.now() - t0
+            _, took = await timed_safe_stop(rig, stage)
         sent = disarms(rig)
         assert len(sent) == 2  # one retry
         assert sent[1][0] - sent[0][0] == pytest.approx(0.2, abs=0.011)
@@ -218,10 +218,8 @@ async def test_the_stop_does_not_wait_for_the_disarmed_heartbeat() -> None:
         await arm(rig)
         stage, task = start(rig)
         await drive(rig, 0.3, surge=0.2)
-        t0 = rig.clock.now()
-        done = asyncio.create_task(stage.safe_stop())
-        await run_until(rig.clock, done.done, step=0.01)
-        assert rig.clock.now() - t0 <= 0.02
+        done, took = await timed_safe_stop(rig, stage)
+        assert took <= 0.02
         assert not rig.fake.armed and done.exception() is None
         # safe_stop() disarmed: the run loop's exit sends neutral again but no second disarm.
         task.cancel()
