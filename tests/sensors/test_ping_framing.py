@@ -180,3 +180,15 @@ def test_a_header_waits_for_all_eight_bytes() -> None:
     assert parser.feed(frame[:7]) == [] and parser.skipped_bytes == 0
     assert parser.feed(frame[7:8]) == [] and parser.skipped_bytes == 0
     assert len(parser.feed(frame[8:])) == 1
+
+
+def test_the_counters_add_up_over_noise_bad_frames_and_too_long_headers() -> None:
+    good = by_hand(1211, struct.pack("<IB", 1, 2))
+    bad = bytearray(good)
+    bad[-1] ^= 0x01
+    too_long = b"BR" + struct.pack("<HHBB", MAX_PAYLOAD + 1, 1300, 0, 0)
+    parser = PingFrameParser()
+    stream = b"xyz" + bytes(bad) + b"q" + bytes(bad) + too_long + good
+    assert parser.feed(stream) == [PingFrame(1211, 0, 0, struct.pack("<IB", 1, 2))]
+    assert parser.bad_checksums == 2 and parser.frames == 1
+    assert parser.skipped_bytes == 3 + len(bad) + 1 + len(bad) + len(too_long)
