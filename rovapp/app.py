@@ -212,10 +212,15 @@ class App:
         # may take to answer; under a virtual clock nothing would ever time out.
         started = loop.time()
         report_at = cfg.ready_timeout_s
+        # Wake to beat only when a watchdog listens (rovapp run): in lockstep runs (demo,
+        # sweeps) a wake-up at a wall-clock instant would reorder the instant's callbacks and
+        # break the run's bit-for-bit determinism; one timer per report, as before, does not.
+        beating = self.parts.heartbeat is not NULL_HEARTBEAT
         while pending := [e for e in events if not e.is_set()]:
             waits = [asyncio.ensure_future(e.wait()) for e in pending]
+            left = report_at - (loop.time() - started)
             try:
-                await asyncio.wait(waits, timeout=min(_BEAT_S, report_at))
+                await asyncio.wait(waits, timeout=max(min(_BEAT_S, left) if beating else left, 0))
             finally:
                 for fut in waits:
                     fut.cancel()
