@@ -26,10 +26,10 @@ output|rovapp/vehicle/output.py|tests/vehicle tests/lifecycle
 session|rovapp/vehicle/session.py|tests/vehicle tests/fuzz/test_wire_parsers.py
 commands|rovapp/vehicle/commands.py|tests/vehicle
 safety|rovapp/safety/*|tests/faults/test_supervisor.py tests/faults/test_thrusters.py tests/security/test_signing.py tests/lifecycle
-arbiter|rovapp/arbiter.py|tests/navigation/test_arbiter.py
+arbiter|rovapp/arbiter.py|tests/navigation/test_arbiter.py tests/navigation/test_arbiter_edges.py
 mission|rovapp/mission.py|tests/navigation/test_mission.py
-control|rovapp/control.py|tests/navigation/test_control.py tests/navigation/test_closed_loop.py
-fuzzy|rovapp/fuzzy/controllers.py|tests/navigation/test_controllers.py tests/fuzzy
+control|rovapp/control.py|tests/navigation/test_control.py tests/navigation/test_control_edges.py tests/navigation/test_closed_loop.py
+fuzzy|rovapp/fuzzy/controllers.py|tests/navigation/test_controllers.py tests/navigation/test_controllers_edges.py tests/fuzzy
 ping|rovapp/ping_protocol.py|tests/sensors/test_ping_checksum.py tests/sensors/test_ping1d.py tests/sensors/test_ping360.py tests/sensors/test_ping_streams.py tests/fuzz/test_wire_parsers.py
 lifecycle|rovapp/lifecycle/*|tests/lifecycle
 takeover|rovapp/lifecycle/takeover.py|tests/lifecycle/test_takeover_watch.py
