@@ -1,0 +1,237 @@
+"""Supervisor edges the rule tests leave out, found by mutation testing (room ``safety``).
+
+A sensor lost after ``sensor_lost_s`` (each sensor on its own clock), the ``failsafe`` log
+event operators read in the journal, a disarm that is still running, an operator STOP
+(``clear_latch``) and a new run (``new_run``), and the hint for an unsigned link.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import math
+
+import pytest
+from structlog.testing import capture_logs
+
+from rovapp.messages import (
+    DepthReading,
+    HeadingReading,
+    MavlinkTelemetry,
+    RangeReading,
+    SonarScan,
+    Topics,
+)
+from rovapp.safety.config import Reaction, SafetyConfig, ThrusterWatchConfig
+from rovapp.safety.fakes import FakeOutput
+from rovapp.safety.gate import GateMode
+from rovapp.safety.signing import unsigned_hint
+from rovapp.vehicle.session import MavlinkSession
+
+from .test_supervisor import ANGLES, Rig
+from .test_thrusters import attitude, servo
+
+
+def feed_all_but(rig: Rig, t: float, silent: set[str]) -> None:
+    """Healthy readings at ``t`` of every sensor not in ``silent``."""
+    rig.link.beat(t, armed=True)
+    if "ping1d" not in silent:
+        rig.bus.publish(Topics.PING1D, RangeReading(t, 0.65 + 0.001 * math.sin(t), 0.9))
+    if "sonar" not in silent:
+        rig.bus.publish(Topics.SONAR, SonarScan(t, ANGLES, (0.82,) * 5, (1.0,) * 5))
+    if "heading" not in silent:
+        rig.bus.publish(Topics.HEADING, HeadingReading(t, 90.0 + math.sin(t), "compass"))
+    if "depth" not in silent:
+        rig.bus.publish(
+            Topics.DEPTH, DepthReading(t, 1.0 + 0.001 * math.sin(t), 1.1e5, 15.0, "bar30")
+        )
+
+
+def active_at(rig: Rig, t0: float, t1: float, silent_from: dict[str, float]) -> None:
+    t = t0
+    while t <= t1 + 1e-9:
+        feed_all_but(rig, t, {s for s, since in silent_from.items() if t >= since})
+        rig.sup.check(t)
+        t = round(t + 0.05, 6)
+
+
+def test_each_sensor_is_lost_sensor_lost_s_after_its_own_fault() -> None:
+    """Depth silent from 1 s, heading from 2 s (stale after 1 s each): lost 2 s later, each."""
+    rig = Rig(SafetyConfig(sensor_lost_s=2.0))
+    silent = {"depth": 1.0, "heading": 2.0}
+    active_at(rig, 0.0, 3.0, silent)
+    since = {s: f.since for (k, s), f in rig.sup.active.items() if k == "sensor_stale"}
+    assert set(since) == {"depth", "heading"}
+    assert since["depth"] < since["heading"]
+    active_at(rig, 3.05, since["depth"] + 2.0, silent)
+    assert ("sensor_lost", "depth") not in rig.sup.active  # not yet: > sensor_lost_s
+    active_at(rig, since["depth"] + 2.05, since["heading"] + 2.0, silent)
+    assert ("sensor_lost", "depth") in rig.sup.active
+    assert ("sensor_lost", "heading") not in rig.sup.active  # its own clock, not depth's
+    active_at(rig, since["heading"] + 2.05, since["heading"] + 2.1, silent)
+    assert ("sensor_lost", "heading") in rig.sup.active
+    lost = [e for e in rig.sup.events if e.fault == "sensor_lost" and e.active]
+    assert [(e.source, e.reaction) for e in lost] == [("depth", "surface"), ("heading", "surface")]
+    assert rig.sup.reaction() is Reaction.SURFACE and rig.gate.mode is GateMode.SURFACE
+
+
+def test_failsafe_transitions_are_structured_log_events() -> None:
+    with capture_logs() as logs:
+        rig = Rig()
+        rig.run(0.0, 1.0)
+        rig.run(1.05, 1.2, depth=3.2)
+        rig.run(1.25, 1.4)
+    failsafe = [e for e in logs if e["event"] == "failsafe"]
+    assert failsafe == [
+        {
+            "event": "failsafe",
+            "component": "safety",
+            "fault": "depth_limit",
+            "source": "depth",
+            "reaction": "surface",
+            "active": True,
+            "detail": pytest.approx(failsafe[0]["detail"]),
+            "count": 1,
+            "max_reaction_s": 0.5,
+            "log_level": "warning",
+        },
+        {
+            "event": "failsafe",
+            "component": "safety",
+            "fault": "depth_limit",
+            "source": "depth",
+            "reaction": "surface",
+            "active": False,
+            "detail": failsafe[1]["detail"],
+            "count": 1,
+            "max_reaction_s": 0.5,
+            "log_level": "info",
+        },
+    ]
+    assert failsafe[0]["detail"].endswith(" m") and failsafe[0]["detail"].startswith("3.2")
+
+
+class SlowStop(FakeOutput):
+    """An output stage whose stop sequence takes until the test releases it."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.release = asyncio.Event()
+        self.started = 0
+
+    async def safe_stop(self) -> None:
+        self.started += 1
+        await self.release.wait()
+        await super().safe_stop()
+
+
+def disarm_rig() -> Rig:
+    return Rig(SafetyConfig.model_validate({"reactions": {"depth_limit": {"reaction": "disarm"}}}))
+
+
+async def test_a_running_disarm_is_not_asked_again_and_status_says_disarmed() -> None:
+    rig = disarm_rig()
+    rig.sup.output = rig.output = out = SlowStop()
+    rig.run(0.0, 0.5)
+    rig.run(0.55, 0.6, depth=3.2)
+    task = asyncio.ensure_future(rig.sup.disarm_if_asked())
+    await asyncio.sleep(0)
+    assert out.started == 1
+    rig.run(0.65, 1.0, depth=3.2)  # still running: no second request
+    await rig.sup.disarm_if_asked()
+    assert out.started == 1
+    assert rig.sup.status(1.0).output == "disarmed"
+    assert rig.gate.mode is GateMode.NEUTRAL
+    out.release.set()
+    await task
+    assert out.stops == 1 and rig.sup.status(1.0).output == "disarmed"
+
+
+async def test_an_operator_stop_clears_the_latch_and_a_later_fault_disarms_again() -> None:
+    rig = disarm_rig()
+    rig.run(0.0, 0.5)
+    rig.run(0.55, 0.6, depth=3.2)
+    await rig.sup.disarm_if_asked()
+    assert rig.output.stops == 1
+    rig.run(0.65, 1.0)  # the fault clears; the disarm latched
+    assert rig.sup.latched is Reaction.DISARM and rig.gate.mode is GateMode.NEUTRAL
+    rig.sup.clear_latch()
+    assert rig.sup.latched is Reaction.NONE and rig.sup.reaction() is Reaction.NONE
+    rig.output.latched = False  # the lifecycle re-arms for the next START
+    rig.run(1.05, 1.5)
+    assert rig.gate.mode is GateMode.PASS
+    assert rig.sup.status(1.5).output == "pass"
+    rig.run(1.55, 1.6, depth=3.2)
+    await rig.sup.disarm_if_asked()
+    assert rig.output.stops == 2
+
+
+def test_clear_latch_keeps_a_running_disarm() -> None:
+    """STOP while the disarm still runs: it is not forgotten (it finishes, once)."""
+    rig = disarm_rig()
+    rig.run(0.0, 0.5)
+    rig.run(0.55, 0.6, depth=3.2)  # asked, not yet carried out
+    rig.sup.clear_latch()
+    assert rig.sup.status(0.6).output == "disarmed"
+
+
+def _roll(rig: Rig, t0: float, t1: float) -> None:
+    """Rolled against the roll loop (a dead vertical thruster), as in test_thrusters."""
+    i = 0
+    t = t0
+    while t <= t1 + 1e-9:
+        rig.feed(t)
+        if i % 2 == 0:
+            rig.bus.publish(Topics.TELEMETRY, MavlinkTelemetry(t, "ATTITUDE", attitude(-6.0)))
+        if i % 4 == 0:
+            fields = servo(roll=0.15, down=0.3)
+            rig.bus.publish(Topics.TELEMETRY, MavlinkTelemetry(t, "SERVO_OUTPUT_RAW", fields))
+        rig.sup.check(t)
+        i += 1
+        t = round(t0 + i * 0.05, 6)
+
+
+def _thruster_faults(rig: Rig) -> list[float]:
+    return [e.stamp for e in rig.sup.events if e.fault == "thruster_fault" and e.active]
+
+
+def test_a_new_run_restarts_the_dead_thruster_count() -> None:
+    hold = ThrusterWatchConfig().roll_hold_s
+    rig = Rig()
+    rig.run(0.0, 1.0)
+    _roll(rig, 1.05, 1.05 + 0.7 * hold)
+    rig.sup.new_run()  # START: the samples of the last run are forgotten
+    _roll(rig, 1.1 + 0.7 * hold, 1.05 + hold + 0.5)
+    assert _thruster_faults(rig) == []  # would have tripped by 1.05 + hold + 0.5 without it
+    _roll(rig, 1.1 + hold + 0.5, 2.0 + 2 * hold)
+    assert len(_thruster_faults(rig)) == 1  # the fresh count still trips
+
+
+def test_a_new_run_keeps_a_switched_off_detector_off() -> None:
+    rig = Rig(SafetyConfig(thrusters=ThrusterWatchConfig(enabled=False)))
+    rig.sup.new_run()
+    assert rig.sup.thrusters is None
+
+
+def _sessions(tx_signs: bool, rx_key: bytes | None) -> MavlinkSession:
+    key = bytes(range(32))
+    autopilot = MavlinkSession(source_system=255, source_component=191)
+    if tx_signs:
+        autopilot.enable_signing(key, link_id=1, timestamp=1000)
+    ours = MavlinkSession(
+        source_system=1, source_component=1, target_system=255, target_component=191
+    )
+    if rx_key is not None:
+        ours.enable_signing(rx_key, link_id=2, timestamp=1000)
+    ours.receive(autopilot.heartbeat(), 0.0)
+    ours.receive(autopilot.heartbeat(), 0.1)
+    return ours
+
+
+def test_the_unsigned_hint_names_the_signed_frames_and_the_key_setting() -> None:
+    unsigned = _sessions(tx_signs=True, rx_key=None)
+    assert unsigned_hint(unsigned) == (
+        "the autopilot signs its messages (2 signed frames seen) and ignores unsigned"
+        " commands: set [vehicle] signing_key_file to its key"
+    )
+    assert unsigned_hint(_sessions(tx_signs=True, rx_key=bytes(range(32)))) == ""  # we sign
+    assert unsigned_hint(_sessions(tx_signs=False, rx_key=None)) == ""  # nobody signs
