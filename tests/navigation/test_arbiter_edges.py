@@ -51,23 +51,23 @@ def test_a_signed_input_is_not_taken_by_magnitude(sign: float) -> None:
 
 
 def test_missing_combinations_name_the_uncovered_antecedents() -> None:
-    cfg = ArbiterConfig.model_validate(
-        {
-            "inputs": {
-                "yaw": {"source": "heading", "start": 3, "full": 7},
-                "depth": {"source": "depth", "start": 0.05, "full": 0.25},
-            },
-            "rules": [
-                {"if": {"yaw": "small", "depth": "small"}, "then": {}},
-                {"if": {"yaw": "large", "depth": "small"}, "then": {}},
-                {"if": {"yaw": "large"}, "then": {}},  # partial: covers nothing in full
-            ],
-        }
-    )
+    inputs = {
+        "yaw": {"source": "heading", "start": 3, "full": 7},
+        "depth": {"source": "depth", "start": 0.05, "full": 0.25},
+    }
+    rules = [
+        {"if": {"yaw": "small", "depth": "small"}, "then": {}},
+        {"if": {"yaw": "large", "depth": "small"}, "then": {}},
+    ]
+    cfg = ArbiterConfig.model_validate({"inputs": inputs, "rules": rules})
     assert cfg.missing_combinations() == [
         {"depth": "large", "yaw": "small"},
         {"depth": "large", "yaw": "large"},
     ]
+    # A partial rule matches every combination with its terms: it closes one of the gaps.
+    partial = rules + [{"if": {"yaw": "large"}, "then": {}}]
+    cfg = ArbiterConfig.model_validate({"inputs": inputs, "rules": partial})
+    assert cfg.missing_combinations() == [{"depth": "large", "yaw": "small"}]
 
 
 def test_a_rule_that_does_not_name_a_behaviour_gives_it_zero() -> None:

@@ -304,11 +304,13 @@ async def test_an_incomplete_rule_base_is_a_warning_naming_the_gaps() -> None:
     warnings = [e for e in logs if e["log_level"] == "warning"]
     assert warnings == [
         {
-            "event": "rule base does not cover every combination",
+            "event": "rule base has gaps",
+            "advice": arbiter.coverage_warning(),
             "missing": [{"yaw": "large"}],
             "log_level": "warning",
         }
     ]
+    assert 'if = { yaw = "large" }' in warnings[0]["advice"]
 
 
 async def test_a_complete_rule_base_is_no_warning() -> None:
