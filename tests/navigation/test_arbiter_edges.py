@@ -65,7 +65,7 @@ def test_missing_combinations_name_the_uncovered_antecedents() -> None:
         {"depth": "large", "yaw": "large"},
     ]
     # A partial rule matches every combination with its terms: it closes one of the gaps.
-    partial = rules + [{"if": {"yaw": "large"}, "then": {}}]
+    partial = [*rules, {"if": {"yaw": "large"}, "then": {}}]
     cfg = ArbiterConfig.model_validate({"inputs": inputs, "rules": partial})
     assert cfg.missing_combinations() == [{"depth": "large", "yaw": "small"}]
 
@@ -183,3 +183,88 @@ def test_the_zero_threshold_of_the_dead_band_mapping(dof: Dof, sign: float) -> N
     assert getattr(at, dof.value) == pytest.approx(sign * (db + (1 - db) * 1e-3))
     below = arbiter.fuse(0.0, [cmd(0.0, "a", **{dof.value: sign * 0.999e-3})], {})
     assert getattr(below, dof.value) == 0.0
+
+
+def _abc(rules: list[dict]) -> ArbiterConfig:
+    spec = {"source": "x", "start": 0.0, "full": 1.0}
+    return ArbiterConfig.model_validate(
+        {"inputs": {"a": spec, "b": spec, "c": spec}, "rules": rules}
+    )
+
+
+def test_the_coverage_advice_names_one_rule_per_gap_cube() -> None:
+    """Gaps 001, 011 (a small and c large, any b) and 100: two suggested rules, in order."""
+    covered = ("000", "010", "101", "110", "111")
+    terms = {"0": "small", "1": "large"}
+    rules = [
+        {"if": dict(zip("abc", (terms[t] for t in p), strict=True)), "then": {}} for p in covered
+    ]
+    cfg = _abc(rules)
+    assert len(cfg.missing_combinations()) == 3
+    assert cfg.coverage_warning() == (
+        "no arbiter rule matches 3 of the 8 input combinations, so every ruled behaviour would "
+        'be off there; add [[arbiter.rules]] with if = { a = "small", c = "large" }; '
+        'if = { a = "large", b = "small", c = "small" } (and the activations you want in then)'
+    )
+    assert ArbiterConfig().coverage_warning() is None
+
+
+def _overrides(t_norm: str) -> Arbiter:
+    return Arbiter(
+        ArbiterConfig.model_validate(
+            {
+                "inputs": {
+                    "yaw": {"source": "heading", "start": 0, "full": 10},
+                    "depth": {"source": "depth", "start": 0, "full": 1},
+                },
+                "rules": [
+                    {"name": "table", "if": {}, "then": {"cruise": 0.2}},
+                    {
+                        "name": "both",
+                        "if": {"yaw": "large", "depth": "large"},
+                        "then": {"cruise": 1.0},
+                        "priority": 1,
+                    },
+                    {"name": "always", "if": {}, "then": {"edge": 0.3}, "priority": 2},
+                ],
+                "t_norm": t_norm,
+            }
+        )
+    )
+
+
+@pytest.mark.parametrize(
+    ("t_norm", "strength"), [("product", 0.4), ("min", 0.5)], ids=["product", "min"]
+)
+def test_an_override_fires_by_the_configured_t_norm(t_norm: str, strength: float) -> None:
+    """yaw large 0.8, depth large 0.5: the override's strength, and its blend over the table."""
+    result = _overrides(t_norm).evaluate({"heading": 8.0, "depth": 0.5})
+    assert result.rule_strengths == {
+        "table": 1.0,
+        "both": pytest.approx(strength),
+        "always": 1.0,  # no condition: fires fully under either t-norm
+    }
+    assert result.activations["cruise"] == pytest.approx(strength + (1 - strength) * 0.2)
+    assert result.activations["edge"] == pytest.approx(0.3)
+
+
+def test_overrides_of_one_level_average_by_strength() -> None:
+    arbiter = Arbiter(
+        ArbiterConfig.model_validate(
+            {
+                "inputs": {"yaw": {"source": "heading", "start": 0, "full": 10}},
+                "rules": [
+                    {"if": {}, "then": {"cruise": 0.2}},
+                    {"name": "go", "if": {}, "then": {"cruise": 1.0}, "priority": 1},
+                    {
+                        "name": "stop",
+                        "if": {"yaw": "large"},
+                        "then": {"cruise": 0.0},
+                        "priority": 1,
+                    },
+                ],
+            }
+        )
+    )
+    assert arbiter.evaluate({"heading": 10.0}).activations["cruise"] == pytest.approx(0.5)
+    assert arbiter.evaluate({"heading": 0.0}).activations["cruise"] == pytest.approx(1.0)
