@@ -25,7 +25,8 @@ ROOMS="
 output|rovapp/vehicle/output.py|tests/vehicle tests/lifecycle
 session|rovapp/vehicle/session.py|tests/vehicle tests/fuzz/test_wire_parsers.py
 commands|rovapp/vehicle/commands.py|tests/vehicle
-safety|rovapp/safety/*|tests/faults/test_supervisor.py tests/faults/test_supervisor_edges.py tests/faults/test_thrusters.py tests/security/test_signing.py
+safety|rovapp/safety/supervisor.py rovapp/safety/gate.py rovapp/safety/watch.py rovapp/safety/wall.py rovapp/safety/thrusters.py rovapp/safety/config.py rovapp/safety/protocols.py rovapp/safety/__init__.py|tests/faults/test_supervisor.py tests/faults/test_supervisor_edges.py tests/faults/test_thrusters.py
+signing|rovapp/safety/signing.py|tests/security/test_signing.py tests/security/test_signing_edges.py
 arbiter|rovapp/arbiter.py|tests/navigation/test_arbiter.py tests/navigation/test_arbiter_overrides.py tests/navigation/test_arbiter_edges.py
 mission|rovapp/mission.py|tests/navigation/test_mission.py
 control|rovapp/control.py|tests/navigation/test_control.py tests/navigation/test_control_edges.py tests/navigation/test_closed_loop.py

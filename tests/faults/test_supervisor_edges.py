@@ -2,7 +2,7 @@
 
 A sensor lost after ``sensor_lost_s`` (each sensor on its own clock), the ``failsafe`` log
 event operators read in the journal, a disarm that is still running, an operator STOP
-(``clear_latch``) and a new run (``new_run``), and the hint for an unsigned link.
+(``clear_latch``) and a new run (``new_run``).
 """
 
 from __future__ import annotations
@@ -24,8 +24,6 @@ from rovapp.messages import (
 from rovapp.safety.config import Reaction, SafetyConfig, ThrusterWatchConfig
 from rovapp.safety.fakes import FakeOutput
 from rovapp.safety.gate import GateMode
-from rovapp.safety.signing import unsigned_hint
-from rovapp.vehicle.session import MavlinkSession
 
 from .test_supervisor import ANGLES, Rig
 from .test_thrusters import attitude, servo
@@ -212,26 +210,14 @@ def test_a_new_run_keeps_a_switched_off_detector_off() -> None:
     assert rig.sup.thrusters is None
 
 
-def _sessions(tx_signs: bool, rx_key: bytes | None) -> MavlinkSession:
-    key = bytes(range(32))
-    autopilot = MavlinkSession(source_system=255, source_component=191)
-    if tx_signs:
-        autopilot.enable_signing(key, link_id=1, timestamp=1000)
-    ours = MavlinkSession(
-        source_system=1, source_component=1, target_system=255, target_component=191
-    )
-    if rx_key is not None:
-        ours.enable_signing(rx_key, link_id=2, timestamp=1000)
-    ours.receive(autopilot.heartbeat(), 0.0)
-    ours.receive(autopilot.heartbeat(), 0.1)
-    return ours
+def test_the_package_exports_resolve_lazily_to_their_modules() -> None:
+    from rovapp import safety
+    from rovapp.safety import config, gate, supervisor
 
-
-def test_the_unsigned_hint_names_the_signed_frames_and_the_key_setting() -> None:
-    unsigned = _sessions(tx_signs=True, rx_key=None)
-    assert unsigned_hint(unsigned) == (
-        "the autopilot signs its messages (2 signed frames seen) and ignores unsigned"
-        " commands: set [vehicle] signing_key_file to its key"
-    )
-    assert unsigned_hint(_sessions(tx_signs=True, rx_key=bytes(range(32)))) == ""  # we sign
-    assert unsigned_hint(_sessions(tx_signs=False, rx_key=None)) == ""  # nobody signs
+    for name in safety.__all__:
+        module = {"GateMode": gate, "SafetyGate": gate, "SafetySupervisor": supervisor}.get(
+            name, config
+        )
+        assert getattr(safety, name) is getattr(module, name)
+    with pytest.raises(AttributeError, match=r"module 'rovapp\.safety' has no attribute 'Nope'"):
+        _ = safety.Nope
