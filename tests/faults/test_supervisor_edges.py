@@ -18,12 +18,15 @@ from rovapp.messages import (
     HeadingReading,
     MavlinkTelemetry,
     RangeReading,
+    SensorHealth,
+    SensorState,
     SonarScan,
     Topics,
 )
-from rovapp.safety.config import Reaction, SafetyConfig, ThrusterWatchConfig
+from rovapp.safety.config import Reaction, SafetyConfig, SensorWatchConfig, ThrusterWatchConfig
 from rovapp.safety.fakes import FakeOutput
 from rovapp.safety.gate import GateMode
+from rovapp.safety.watch import LEAK_BIT, RebootWatch, SensorWatch, leak_reported
 
 from .test_supervisor import ANGLES, Rig
 from .test_thrusters import attitude, servo
@@ -221,3 +224,92 @@ def test_the_package_exports_resolve_lazily_to_their_modules() -> None:
         assert getattr(safety, name) is getattr(module, name)
     with pytest.raises(AttributeError, match=r"module 'rovapp\.safety' has no attribute 'Nope'"):
         _ = safety.Nope
+
+
+# -- the detectors ------------------------------------------------------------------------------
+@pytest.mark.parametrize(
+    ("fields", "leak"),
+    [
+        ({}, False),  # an autopilot without the extended fields
+        ({"onboard_control_sensors_enabled_extended": LEAK_BIT}, True),  # health missing: not ok
+        (
+            {
+                "onboard_control_sensors_enabled_extended": LEAK_BIT,
+                "onboard_control_sensors_health_extended": LEAK_BIT,
+            },
+            False,
+        ),
+        (
+            {
+                "onboard_control_sensors_enabled_extended": LEAK_BIT | 1,
+                "onboard_control_sensors_health_extended": 1,
+            },
+            True,
+        ),
+        (
+            {
+                "onboard_control_sensors_enabled_extended": 1,
+                "onboard_control_sensors_health_extended": 0,
+            },
+            False,  # another sensor unhealthy: no leak sensor, no leak
+        ),
+        ({"onboard_control_sensors_health_extended": 0}, False),
+    ],
+)
+def test_a_leak_is_the_enabled_leak_sensor_reporting_unhealthy(
+    fields: dict[str, float], leak: bool
+) -> None:
+    assert leak_reported(fields) is leak
+
+
+def test_a_rejected_reply_after_bad_values_is_life_and_later_silence_is_stale() -> None:
+    watch = SensorWatch("ping1d", SensorWatchConfig(min_value=0.0), 0.0)
+    watch.offer(-1.0, 0.5)  # out of range
+    assert watch.fault(1.6) == ("sensor_invalid", f"{watch.last_invalid} for 1.6 s")
+    watch.alive(1.6)  # the device answered (no echo): alive, nothing invalid pending
+    assert watch.fault(2.0) is None
+    assert watch.fault(2.7) == ("sensor_stale", "no valid reading for 1.1 s")
+
+
+def test_a_boot_clock_more_than_a_second_back_is_a_reboot() -> None:
+    jitter = RebootWatch(1.6)
+    jitter.boot_time(5000.0, 1.0)
+    jitter.boot_time(4000.0, 1.1)  # exactly 1 s back: reordered or jittered, not a reboot
+    assert not jitter.rebooted
+    jitter.boot_time(9000.0, 1.2)  # forward: fine
+    assert not jitter.rebooted
+    back = RebootWatch(1.6)
+    back.boot_time(5000.0, 10.0)
+    back.boot_time(3999.0, 10.1)
+    assert back.rebooted and back.sign == "boot time went back"
+    back.clear(10.0)  # a HEARTBEAT from before the sign explains nothing
+    assert back.rebooted
+    back.clear(10.1)
+    assert not back.rebooted
+
+
+async def test_the_supervisor_checks_on_its_rate_grid_with_a_named_disarm_task() -> None:
+    rig = Rig()
+    task = asyncio.create_task(rig.sup.run(asyncio.Event()), name="test.safety")
+    await rig.clock.settle()
+    assert "safety.disarm" in {t.get_name() for t in asyncio.all_tasks()}
+    await rig.clock.advance(1.2)  # no sensor fed: every sensor stale after 1 s
+    first = min(e.stamp for e in rig.sup.events)
+    assert first == pytest.approx(1.05)  # the first check past 1 s at 20 Hz
+    task.cancel()
+    await asyncio.gather(task, return_exceptions=True)
+
+
+def test_a_compass_health_record_counts_for_the_heading_watch() -> None:
+    config = SafetyConfig.model_validate({"sensors": {"heading": {"alive_reject": "no fix"}}})
+    rig = Rig(config)
+    t = 0.0
+    for i in range(40):  # 2 s: the compass only rejects ("no fix"), the rest is healthy
+        t = i * 0.05
+        feed_all_but(rig, t, {"heading"})
+        record = SensorHealth(
+            t, "compass", SensorState.DEGRADED, 0.0, None, rejected=i, detail="no fix"
+        )
+        rig.bus.publish(Topics.HEALTH, record)
+        rig.sup.check(t)
+    assert not rig.sup.events  # alive, though it published nothing for 2 s
