@@ -224,6 +224,8 @@ class SafetySupervisor:
     def check(self, now: float) -> None:
         """Judge everything once and apply the reactions."""
         found: dict[tuple[str, str], tuple[FaultRule, str]] = {}
+        # When a sensor's fault began, if earlier than this check (it changed kind meanwhile)
+        started: dict[tuple[str, str], float] = {}
         c, r = self.config, self.config.reactions
         self._drain()
         for name, watch in self.watches.items():
@@ -233,6 +235,7 @@ class SafetySupervisor:
             kind, detail = fault
             found[(kind, name)] = (r.sensor_fault, detail)
             since = self._since(kind, name, now)
+            started[(kind, name)] = since
             if now - since > self.config.sensor_lost_s:
                 found[("sensor_lost", name)] = (r.sensor_lost, f"{kind} since {since:.1f} s")
         self._check_vehicle(found, now)
@@ -244,7 +247,7 @@ class SafetySupervisor:
                     r.hold_timeout,
                     f"{kind} for {now - held.since:.1f} s",
                 )
-        self._transition(found, now)
+        self._transition(found, now, started)
         self._apply(now)
 
     def _since(self, kind: str, name: str, now: float) -> float:
@@ -354,11 +357,19 @@ class SafetySupervisor:
                 found[("wall_too_close", "wall")] = (r.wall_too_close, close)
 
     # -- transitions and reactions ------------------------------------------------------------
-    def _transition(self, found: dict[tuple[str, str], tuple[FaultRule, str]], now: float) -> None:
+    def _transition(
+        self,
+        found: dict[tuple[str, str], tuple[FaultRule, str]],
+        now: float,
+        started: dict[tuple[str, str], float],
+    ) -> None:
         changed = False
         for key, (rule, detail) in found.items():
             if key not in self.active:
-                self.active[key] = ActiveFault(key[0], key[1], rule, now, detail)
+                # A sensor fault that only changed kind (stale -> invalid) keeps its start, so
+                # sensor_lost and hold_timeout go on counting from the first fault.
+                since = started.get(key, now)
+                self.active[key] = ActiveFault(key[0], key[1], rule, since, detail)
                 self.counts[key[0]] += 1
                 self._event(self.active[key], True, now)
                 changed = True

@@ -313,3 +313,28 @@ def test_a_compass_health_record_counts_for_the_heading_watch() -> None:
         rig.bus.publish(Topics.HEALTH, record)
         rig.sup.check(t)
     assert not rig.sup.events  # alive, though it published nothing for 2 s
+
+
+def test_a_sensor_that_changes_fault_kind_stays_lost() -> None:
+    """Depth silent from 1 s (stale at 2 s, lost after 4 s), then NaN readings from 5 s.
+
+    Faulty all along: sensor_lost neither clears nor fires twice (it did, at 5.05 s and 7.05 s,
+    while the new kind's start was taken as the fault's), and the hold counts from 2 s.
+    """
+    rig = Rig(SafetyConfig(sensor_lost_s=2.0, hold_max_s=4.5))
+    t = 0.0
+    while t <= 9.0:
+        feed_all_but(rig, t, {"depth"} if t >= 1.0 else set())
+        if t >= 5.0:
+            rig.bus.publish(Topics.DEPTH, DepthReading(t, math.nan, 1.1e5, 15.0, "bar30"))
+        rig.sup.check(t)
+        t = round(t + 0.05, 6)
+    events = [(e.stamp, e.fault, e.active) for e in rig.sup.events if e.source == "depth"]
+    assert events == [
+        (2.0, "sensor_stale", True),
+        (4.05, "sensor_lost", True),
+        (5.0, "sensor_invalid", True),
+        (5.0, "sensor_stale", False),
+        (6.55, "hold_timeout", True),  # hold_max_s after 2.0 (not after 5.0)
+    ]
+    assert rig.sup.active[("sensor_invalid", "depth")].since == 2.0
