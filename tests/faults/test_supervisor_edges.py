@@ -2,7 +2,8 @@
 
 A sensor lost after ``sensor_lost_s`` (each sensor on its own clock), the ``failsafe`` log
 event operators read in the journal, a disarm that is still running, an operator STOP
-(``clear_latch``) and a new run (``new_run``).
+(``clear_latch``) and a new run (``new_run``); the detectors (leak, reboot, sensor health,
+the dead-thruster roll test) at the edges of their rules.
 """
 
 from __future__ import annotations
@@ -26,6 +27,7 @@ from rovapp.messages import (
 from rovapp.safety.config import Reaction, SafetyConfig, SensorWatchConfig, ThrusterWatchConfig
 from rovapp.safety.fakes import FakeOutput
 from rovapp.safety.gate import GateMode
+from rovapp.safety.thrusters import ThrusterWatch, servo_pwm
 from rovapp.safety.watch import LEAK_BIT, RebootWatch, SensorWatch, leak_reported
 
 from .test_supervisor import ANGLES, Rig
@@ -338,3 +340,88 @@ def test_a_sensor_that_changes_fault_kind_stays_lost() -> None:
         (6.55, "hold_timeout", True),  # hold_max_s after 2.0 (not after 5.0)
     ]
     assert rig.sup.active[("sensor_invalid", "depth")].since == 2.0
+
+
+# -- the dead-thruster detector: its PWM window and each condition of the roll test ----------
+#: The roll loop pushing back against a roll to port (-): a positive roll effort.
+FIGHTING = servo(roll=0.15, down=0.29)
+
+
+@pytest.mark.parametrize(
+    ("pwm", "usable"),
+    [(800.0, True), (2200.0, True), (799.5, False), (2200.5, False), (0.0, False)],
+)
+def test_a_servo_output_is_usable_within_800_to_2200_us(pwm: float, usable: bool) -> None:
+    fields = {f"servo{i}_raw": 1500.0 for i in range(1, 7)} | {"servo3_raw": pwm}
+    assert (servo_pwm(fields) is not None) is usable
+    missing = {f"servo{i}_raw": 1500.0 for i in range(1, 6)}  # no servo6
+    assert servo_pwm(missing) is None
+
+
+def _judged(
+    config: ThrusterWatchConfig, samples: list[tuple[float, float, float]]
+) -> ThrusterWatch:
+    """(servo stamp, attitude stamp, roll deg) per sample: a fighting effort, then the roll."""
+    watch = ThrusterWatch(config)
+    for servo_t, attitude_t, roll_deg in samples:
+        watch.offer_servo(FIGHTING, servo_t)
+        watch.offer_attitude(attitude(roll_deg), attitude_t)
+    return watch
+
+
+QUICK = ThrusterWatchConfig(roll_hold_s=0.1)
+
+
+def test_a_roll_exactly_at_the_limit_counts() -> None:
+    at = -QUICK.roll_limit_deg
+    assert _judged(QUICK, [(10.0, 10.0, at), (10.2, 10.2, at)]).fault() is not None
+    inside = at * 0.99
+    assert _judged(QUICK, [(10.0, 10.0, inside), (10.2, 10.2, inside)]).fault() is None
+
+
+def test_an_effort_exactly_effort_max_age_old_is_still_fresh() -> None:
+    age = QUICK.effort_max_age_s  # 0.5 s
+    fresh = ThrusterWatch(QUICK)
+    fresh.offer_servo(FIGHTING, 10.0)
+    fresh.offer_attitude(attitude(-6.0), 10.0)
+    fresh.offer_attitude(attitude(-6.0), 10.0 + age)
+    assert fresh.fault() is not None
+    stale = ThrusterWatch(QUICK)
+    stale.offer_servo(FIGHTING, 10.0)
+    stale.offer_attitude(attitude(-6.0), 10.0)
+    stale.offer_attitude(attitude(-6.0), 10.0 + age + 0.01)
+    assert stale.fault() is None
+
+
+def test_one_attitude_gap_counts_at_most_one_second() -> None:
+    """Samples at 0, 1.9 and 2.0 s: 1.0 + 0.1 s of roll, not 2.0 s (roll_hold_s)."""
+    watch = _judged(ThrusterWatchConfig(), [(0.0, 0.0, -6.0), (1.9, 1.9, -6.0), (2.0, 2.0, -6.0)])
+    assert watch.fault() is None
+    assert watch.highest_roll_s == pytest.approx(1.1)
+
+
+def test_a_roll_effort_with_the_rolls_sign_is_not_fighting() -> None:
+    helping = servo(roll=-0.15, down=0.29)  # pushes further into the roll: not a dead thruster
+    watch = ThrusterWatch(QUICK)
+    for t in (0.0, 0.1, 0.2, 0.3):
+        watch.offer_servo(helping, t)
+        watch.offer_attitude(attitude(-6.0), t)
+    assert watch.fault() is None
+
+
+def test_attitude_before_any_servo_output_is_not_judged() -> None:
+    watch = ThrusterWatch(QUICK)
+    for t in (0.0, 0.1, 0.2):
+        watch.offer_attitude(attitude(-6.0), t)
+    assert watch.fault() is None and watch.highest_roll_s == 0.0
+
+
+def test_a_detection_stays_as_found() -> None:
+    watch = _judged(QUICK, [(0.0, 0.0, -6.0), (0.2, 0.2, -6.0)])
+    found = watch.fault()
+    assert found is not None and found[0] == "thruster5"
+    for t in (0.3, 0.4, 0.5):
+        watch.offer_servo(FIGHTING, t)
+        watch.offer_attitude(attitude(-6.0 - 10 * t), t)
+    assert watch.fault() == found
+    assert math.isclose(watch.highest_roll_s, 0.2)
