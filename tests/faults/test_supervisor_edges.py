@@ -28,6 +28,7 @@ from rovapp.safety.config import Reaction, SafetyConfig, SensorWatchConfig, Thru
 from rovapp.safety.fakes import FakeOutput
 from rovapp.safety.gate import GateMode
 from rovapp.safety.thrusters import ThrusterWatch, servo_pwm
+from rovapp.safety.wall import WallWatch
 from rovapp.safety.watch import LEAK_BIT, RebootWatch, SensorWatch, leak_reported
 
 from .test_supervisor import ANGLES, Rig
@@ -425,3 +426,32 @@ def test_a_detection_stays_as_found() -> None:
         watch.offer_attitude(attitude(-6.0 - 10 * t), t)
     assert watch.fault() == found
     assert math.isclose(watch.highest_roll_s, 0.2)
+
+
+# -- the wall check's turn excuse: the heading swing in the window --------------------------------
+def _excused(headings: list[tuple[float, float]], turn_deg: float, now: float = 10.0) -> bool:
+    """Whether a wall at 0.40 m is excused as the mission's own turn (hold 0: else a fault)."""
+    watch = WallWatch(SafetyConfig(wall_hold_s=0.0, wall_turn_deg=turn_deg))
+    watch.mission_turning(now)
+    for t, deg in headings:
+        watch.heading(t, deg)
+    return watch.check(now, SonarScan(now, ANGLES, (0.40,) * 5, (1.0,) * 5), None) is None
+
+
+@pytest.mark.parametrize(
+    ("headings", "swing"),
+    [
+        ([(9.0, 90.0), (10.0, 100.0)], 10.0),
+        ([(9.0, 350.0), (10.0, 10.0)], 20.0),  # across north
+        ([(8.0, 90.0), (9.0, 95.0), (10.0, 130.0)], 40.0),  # measured from the newest
+        ([(7.0, 0.0), (10.0, 30.0)], 30.0),  # exactly wall_turn_window_s old: still in it
+        ([(6.5, 0.0), (10.0, 30.0)], 0.0),  # older: out of the window
+        ([], 0.0),
+    ],
+)
+def test_a_swing_excuses_a_close_wall_only_beyond_wall_turn_deg(
+    headings: list[tuple[float, float]], swing: float
+) -> None:
+    if swing > 0.0:
+        assert _excused(headings, swing - 0.5)
+    assert not _excused(headings, max(swing, 0.5))  # a swing of exactly wall_turn_deg is none
