@@ -455,3 +455,55 @@ def test_a_swing_excuses_a_close_wall_only_beyond_wall_turn_deg(
     if swing > 0.0:
         assert _excused(headings, swing - 0.5)
     assert not _excused(headings, max(swing, 0.5))  # a swing of exactly wall_turn_deg is none
+
+
+@pytest.mark.parametrize(("roll_deg", "dead"), [(-6.0, "thruster5"), (6.0, "thruster6")])
+@pytest.mark.parametrize("down", [0.29, 0.05])
+def test_the_dead_vertical_is_named_by_the_sign_of_the_roll(
+    roll_deg: float, dead: str, down: float
+) -> None:
+    """Also with little down effort, where thruster 6 runs in reverse (m6 < 0)."""
+    pushing_back = servo(roll=-0.15 * math.copysign(1.0, roll_deg), down=down)
+    watch = ThrusterWatch(QUICK)
+    for t in (0.0, 0.2):
+        watch.offer_servo(pushing_back, t)
+        watch.offer_attitude(attitude(roll_deg), t)
+    found = watch.fault()
+    assert found is not None and found[0] == dead
+
+
+def _raw(servo5: float, servo6: float) -> dict[str, float]:
+    return {f"servo{i}_raw": 1500.0 for i in range(1, 5)} | {
+        "servo5_raw": servo5,
+        "servo6_raw": servo6,
+    }
+
+
+def test_a_roll_effort_of_exactly_roll_effort_min_is_fighting() -> None:
+    at_min = _raw(1516.0, 1484.0)  # roll effort (0.04 + 0.04) / 2 = 0.04
+    watch = ThrusterWatch(QUICK)
+    for t in (0.0, 0.2):
+        watch.offer_servo(at_min, t)
+        watch.offer_attitude(attitude(-6.0), t)
+    assert watch.fault() is not None
+    below = _raw(1515.0, 1485.0)
+    watch = ThrusterWatch(QUICK)
+    for t in (0.0, 0.2):
+        watch.offer_servo(below, t)
+        watch.offer_attitude(attitude(-6.0), t)
+    assert watch.fault() is None
+
+
+def test_a_roll_held_exactly_roll_hold_s_is_a_dead_thruster() -> None:
+    config = ThrusterWatchConfig(roll_hold_s=0.5)
+    assert _judged(config, [(10.0, 10.0, -6.0), (10.5, 10.5, -6.0)]).fault() is not None
+    assert _judged(config, [(10.0, 10.0, -6.0), (10.25, 10.25, -6.0)]).fault() is None
+
+
+def test_an_attitude_without_roll_or_rate_is_skipped() -> None:
+    watch = ThrusterWatch(QUICK)
+    for t in (0.0, 0.2, 0.4):
+        watch.offer_servo(FIGHTING, t)
+        watch.offer_attitude({"roll": math.radians(-6.0)}, t)  # no yawspeed
+        watch.offer_attitude({"yawspeed": 0.0}, t)  # no roll
+    assert watch.fault() is None and watch.highest_roll_s == 0.0
