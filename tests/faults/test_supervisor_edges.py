@@ -507,3 +507,116 @@ def test_an_attitude_without_roll_or_rate_is_skipped() -> None:
         watch.offer_attitude({"roll": math.radians(-6.0)}, t)  # no yawspeed
         watch.offer_attitude({"yawspeed": 0.0}, t)  # no roll
     assert watch.fault() is None and watch.highest_roll_s == 0.0
+
+
+# -- the autopilot link -------------------------------------------------------------------------
+async def test_a_lost_link_disarms_but_a_link_never_up_is_no_fault() -> None:
+    never = Rig()
+    never.link.link_up = False
+    never.run(0.0, 0.5)
+    assert ("link_lost", "autopilot") not in never.sup.active
+    rig = Rig()
+    rig.run(0.0, 0.5)
+    rig.link.link_up = False
+    rig.sup.check(0.55)
+    await rig.sup.disarm_if_asked()
+    lost = [e for e in rig.sup.events if e.fault == "link_lost"]
+    assert [(e.source, e.reaction, e.detail) for e in lost] == [
+        ("autopilot", "disarm", "autopilot HEARTBEAT lost")
+    ]
+    assert rig.output.stops == 1 and rig.gate.mode is GateMode.NEUTRAL
+
+
+async def test_a_mode_change_after_a_reboot_is_an_autopilot_reset() -> None:
+    rig = Rig()
+    rig.run(0.0, 1.0)
+    rig.link.beat(3.0, armed=True, custom_mode=19)  # a 2 s gap, armed, but in MANUAL
+    rig.sup.check(3.0)
+    resets = [e for e in rig.sup.events if e.fault == "autopilot_reset"]
+    assert [e.detail for e in resets] == [
+        "mode MANUAL after a reboot (heartbeat gap 2.0 s), expected ALT_HOLD"
+    ]
+
+
+def test_an_armed_vehicle_in_our_mode_after_a_gap_is_no_reset() -> None:
+    rig = Rig()
+    rig.run(0.0, 1.0)
+    rig.link.beat(3.0, armed=True)  # a gap, but the vehicle is as rovapp left it
+    rig.sup.check(3.0)
+    assert not [e for e in rig.sup.events if e.fault == "autopilot_reset"]
+
+
+@pytest.mark.parametrize("how", ["never armed", "mission finished", "output stopped"])
+def test_a_reboot_sign_is_no_reset_when_rovapp_was_not_driving(how: str) -> None:
+    rig = Rig()
+    if how == "never armed":
+        rig.link.beat(0.0, armed=False)
+        for t in (0.0, 0.5, 1.0):
+            feed_all_but(rig, t, set())
+            rig.link.beat(t, armed=False)
+            rig.sup.check(t)
+    else:
+        rig.run(0.0, 1.0)
+        if how == "mission finished":
+            rig.mission.finished = True
+        else:
+            rig.output.latched = True
+    rig.link.beat(3.0, armed=False, custom_mode=19)  # a gap: what a reboot looks like
+    rig.sup.check(3.0)
+    assert not [e for e in rig.sup.events if e.fault == "autopilot_reset"]
+
+
+def test_a_boot_clock_reset_then_a_heartbeat_as_we_left_it_clears_the_sign() -> None:
+    rig = Rig()
+    rig.run(0.0, 1.0)
+    attitude_fields = {"time_boot_ms": 80_000.0, "roll": 0.0, "pitch": 0.0, "yaw": 0.0}
+    rig.bus.publish(Topics.TELEMETRY, MavlinkTelemetry(1.0, "ATTITUDE", attitude_fields))
+    rig.sup.check(1.0)
+    back = attitude_fields | {"time_boot_ms": 40.0}
+    rig.bus.publish(Topics.TELEMETRY, MavlinkTelemetry(1.04, "ATTITUDE", back))
+    rig.link.beat(1.05, armed=True)  # armed in ALT_HOLD, after the sign: explained
+    rig.sup.check(1.05)
+    rig.link.beat(1.1, armed=False, custom_mode=19)  # now a disarm is the pilot's
+    rig.sup.check(1.1)
+    assert not [e for e in rig.sup.events if e.fault == "autopilot_reset"]
+
+
+def test_the_most_severe_reaction_wins_not_the_first_by_name() -> None:
+    config = SafetyConfig.model_validate({"reactions": {"depth_limit": {"reaction": "disarm"}}})
+    rig = Rig(config)
+    rig.run(0.0, 0.5)
+    leak = {"onboard_control_sensors_enabled_extended": LEAK_BIT}
+    rig.bus.publish(Topics.TELEMETRY, MavlinkTelemetry(0.55, "SYS_STATUS", leak))
+    rig.run(0.55, 0.6, depth=3.2)  # a leak (surface) and the depth limit (disarm) at once
+    assert rig.sup.reaction() is Reaction.DISARM
+    assert rig.gate.mode is GateMode.NEUTRAL and rig.sup.status(0.6).output == "disarmed"
+
+
+def test_telemetry_of_one_cycle_is_all_read_in_that_cycle() -> None:
+    rig = Rig(SafetyConfig(thrusters=ThrusterWatchConfig(enabled=False)))
+    rig.run(0.0, 0.5)
+    rig.bus.publish(Topics.TELEMETRY, MavlinkTelemetry(0.52, "SERVO_OUTPUT_RAW", FIGHTING))
+    rig.bus.publish(Topics.TELEMETRY, MavlinkTelemetry(0.53, "ATTITUDE", attitude(-6.0)))
+    leak = {"onboard_control_sensors_enabled_extended": LEAK_BIT}
+    rig.bus.publish(Topics.TELEMETRY, MavlinkTelemetry(0.54, "SYS_STATUS", leak))
+    rig.run(0.55, 0.55)
+    assert [e.fault for e in rig.sup.events] == ["leak"]
+    assert rig.sup.events[0].stamp == 0.55
+
+
+def test_a_hold_exactly_hold_max_s_long_is_not_yet_a_timeout() -> None:
+    config = SafetyConfig.model_validate(
+        {"hold_max_s": 0.5, "reactions": {"depth_limit": {"reaction": "pause_hold"}}}
+    )
+    rig = Rig(config)
+    for t in (0.0, 0.25, 0.5, 0.75):
+        rig.feed(t)
+        rig.sup.check(t)
+    for t in (1.0, 1.25, 1.5):  # the fault from 1.0: exactly 0.5 s at 1.5
+        rig.feed(t, depth=3.2)
+        rig.sup.check(t)
+    assert ("hold_timeout", "depth") not in rig.sup.active
+    rig.feed(1.75, depth=3.2)
+    rig.sup.check(1.75)
+    timeout = rig.sup.active[("hold_timeout", "depth")]
+    assert timeout.detail == "depth_limit for 0.8 s"
