@@ -620,3 +620,89 @@ def test_a_hold_exactly_hold_max_s_long_is_not_yet_a_timeout() -> None:
     rig.sup.check(1.75)
     timeout = rig.sup.active[("hold_timeout", "depth")]
     assert timeout.detail == "depth_limit for 0.8 s"
+
+
+# -- one sensor's health at the edges of its thresholds -------------------------------------------
+def test_a_sensor_is_stale_only_past_stale_s_and_stuck_only_past_stuck_s() -> None:
+    config = SensorWatchConfig(stale_s=1.0, stuck_s=2.0)
+    watch = SensorWatch("depth", config, 0.0)
+    watch.offer(1.0, 0.0)
+    assert watch.fault(1.0) is None  # exactly stale_s of silence: not yet
+    assert watch.fault(1.25) == ("sensor_stale", "no valid reading for 1.2 s")
+    stuck = SensorWatch("depth", config, 0.0)
+    for t in (0.0, 0.5, 1.0, 1.5, 2.0):
+        stuck.offer(1.0, t)  # the same value, still arriving
+    assert stuck.fault(2.0) is None  # exactly stuck_s unchanged: not yet
+    stuck.offer(1.0, 2.25)
+    assert stuck.fault(2.25) == ("sensor_stuck", "identical readings for 2.2 s")
+    stuck.offer(1.5, 2.5)  # it moves again
+    assert stuck.fault(2.5) is None
+
+
+def test_stuck_needs_readings_that_keep_coming() -> None:
+    watch = SensorWatch("depth", SensorWatchConfig(stale_s=1.0, stuck_s=0.5), 0.0)
+    watch.offer(1.0, 0.0)
+    watch.offer(1.0, 0.75)
+    assert watch.fault(0.75) == ("sensor_stuck", "identical readings for 0.8 s")
+    # exactly stale_s after the last reading it still counts as arriving: stuck
+    assert watch.fault(1.75) == ("sensor_stuck", "identical readings for 1.8 s")
+    assert watch.fault(1.8) == ("sensor_stale", "no valid reading for 1.1 s")  # then silent
+
+
+def test_stuck_is_off_with_stuck_s_zero() -> None:
+    watch = SensorWatch("depth", SensorWatchConfig(stale_s=5.0, stuck_s=0.0), 0.0)
+    for t in (0.0, 1.0, 2.0, 3.0):
+        watch.offer(1.0, t)
+    assert watch.fault(3.0) is None
+
+
+@pytest.mark.parametrize(
+    ("value", "problem"),
+    [
+        (0.0, ""),  # min_value itself is in range
+        (10.0, ""),  # max_value itself is in range
+        (-0.01, "out of range [0.0, 10.0]: [-0.01]"),
+        (10.01, "out of range [0.0, 10.0]: [10.01]"),
+        (math.inf, "out of range [0.0, 10.0]: [inf]"),
+        (math.nan, "NaN reading"),
+    ],
+)
+def test_a_reading_is_valid_within_min_value_to_max_value(value: float, problem: str) -> None:
+    watch = SensorWatch("depth", SensorWatchConfig(min_value=0.0, max_value=10.0), 0.0)
+    watch.offer(value, 0.5)
+    assert watch.last_invalid == problem
+    fault = watch.fault(1.6)
+    expected_kind = "sensor_invalid" if problem else "sensor_stale"
+    assert fault is not None and fault[0] == expected_kind
+    if problem:
+        assert fault[1] == f"{problem} for 1.6 s"
+
+
+def test_nan_ranges_are_legal_only_where_allowed() -> None:
+    config = SensorWatchConfig(min_value=0.0, max_value=50.0)
+    sonar = SensorWatch("sonar", config, 0.0, nan_allowed=True)
+    sonar.offer((math.nan, 1.0, math.nan), 0.5)
+    assert sonar.last_invalid == "" and sonar.fault(1.0) is None
+    sonar.offer((math.nan, 1.0, 60.0), 0.6)
+    assert sonar.last_invalid == "out of range [0.0, 50.0]: [1.0, 60.0]"
+    strict = SensorWatch("ping1d", config, 0.0)
+    strict.offer((math.nan, 1.0), 0.5)
+    assert strict.last_invalid == "NaN reading"
+
+
+def test_a_heartbeat_gap_of_exactly_gap_s_is_a_reboot_sign_and_repeats_are_ignored() -> None:
+    watch = RebootWatch(1.5)
+    watch.heartbeat(10.0)
+    watch.heartbeat(10.0)  # the same HEARTBEAT again
+    watch.heartbeat(11.0)
+    assert not watch.rebooted
+    watch.heartbeat(12.5)  # exactly gap_s after the last
+    assert watch.sign == "heartbeat gap 1.5 s"
+    watch.clear(12.5)  # a HEARTBEAT at the sign's own time explains it
+    assert not watch.rebooted
+    later = RebootWatch(1.5)
+    later.heartbeat(10.0)
+    later.heartbeat(11.0)
+    later.heartbeat(10.5)  # out of order: older than the last, ignored
+    later.heartbeat(12.4)  # 1.4 s after 11.0: no gap
+    assert not later.rebooted
