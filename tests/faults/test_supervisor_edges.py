@@ -27,7 +27,7 @@ from rovapp.messages import (
 from rovapp.safety.config import Reaction, SafetyConfig, SensorWatchConfig, ThrusterWatchConfig
 from rovapp.safety.fakes import FakeOutput
 from rovapp.safety.gate import GateMode
-from rovapp.safety.thrusters import ThrusterWatch, servo_pwm
+from rovapp.safety.thrusters import ThrusterWatch, efforts, servo_pwm
 from rovapp.safety.wall import WallWatch
 from rovapp.safety.watch import LEAK_BIT, RebootWatch, SensorWatch, leak_reported
 
@@ -706,3 +706,119 @@ def test_a_heartbeat_gap_of_exactly_gap_s_is_a_reboot_sign_and_repeats_are_ignor
     later.heartbeat(10.5)  # out of order: older than the last, ignored
     later.heartbeat(12.4)  # 1.4 s after 11.0: no gap
     assert not later.rebooted
+
+
+# -- the turn test: which SERVO_OUTPUT_RAW is a turn sample ---------------------------------------
+def _turn(yaw: float = 0.15, forward: float = 0.0, lateral: float = 0.0) -> dict[str, float]:
+    """Motors 1-4 of a yaw (and cross) command, verticals neutral."""
+    mixes = zip(_YAW_F, _FORWARD_F, _LATERAL_F, strict=True)
+    pwm = [1500.0 + 400.0 * (y * yaw + f * forward + s * lateral) for y, f, s in mixes]
+    return {f"servo{i + 1}_raw": p for i, p in enumerate(pwm)} | {
+        "servo5_raw": 1500.0,
+        "servo6_raw": 1500.0,
+    }
+
+
+_YAW_F, _FORWARD_F, _LATERAL_F = (1, -1, -1, 1), (-1, -1, 1, 1), (1, -1, 1, -1)
+
+
+def _samples(
+    config: ThrusterWatchConfig,
+    fields: dict[str, float],
+    rate_deg_s: float,
+    *,
+    servo_at: float = 10.0,
+    before_at: float = 9.7,
+    before_rate_deg_s: float | None = None,
+) -> int:
+    """Turn samples from one SERVO_OUTPUT_RAW after a steady turn seen at 9.7 s and 10 s."""
+    watch = ThrusterWatch(config)
+    before = rate_deg_s if before_rate_deg_s is None else before_rate_deg_s
+    watch.offer_attitude(attitude(0.0, before), before_at)
+    watch.offer_attitude(attitude(0.0, rate_deg_s), 10.0)
+    watch.offer_servo(fields, servo_at)
+    return watch.turn_samples
+
+
+RATE = 60.0  # deg/s: a healthy turn for effort 0.15 (207 · sqrt(0.15 - 0.086) ≈ 52)
+
+
+def test_one_steady_pure_turn_is_one_sample() -> None:
+    assert _samples(ThrusterWatchConfig(), _turn(), RATE) == 1
+
+
+@pytest.mark.parametrize("bound", ["yaw_effort_min", "yaw_effort_max"])
+def test_the_yaw_effort_band_includes_its_ends(bound: str) -> None:
+    fields = _turn(0.2)
+    effort = efforts(servo_pwm(fields))["yaw"]
+    config = ThrusterWatchConfig(**{bound: effort})
+    assert _samples(config, fields, RATE) == 1
+    outside = _turn(0.2 + (0.01 if bound == "yaw_effort_max" else -0.01))
+    assert _samples(config, outside, RATE) == 0
+
+
+@pytest.mark.parametrize("axis", ["forward", "lateral"])
+def test_cross_effort_up_to_yaw_cross_max_is_still_a_pure_turn(axis: str) -> None:
+    fields = _turn(**{axis: 0.02})
+    cross = abs(efforts(servo_pwm(fields))[axis])
+    assert _samples(ThrusterWatchConfig(yaw_cross_max=cross), fields, RATE) == 1
+    assert _samples(ThrusterWatchConfig(yaw_cross_max=cross * 0.99), fields, RATE) == 0
+
+
+def test_an_attitude_up_to_a_quarter_second_old_is_now() -> None:
+    assert _samples(ThrusterWatchConfig(), _turn(), RATE, servo_at=10.25) == 1
+    assert _samples(ThrusterWatchConfig(), _turn(), RATE, servo_at=10.26) == 0
+
+
+def test_the_steady_check_looks_back_0_3_s() -> None:
+    assert _samples(ThrusterWatchConfig(), _turn(), RATE, before_at=10.0 - 0.3) == 1
+    assert _samples(ThrusterWatchConfig(), _turn(), RATE, before_at=9.8) == 0  # too recent
+
+
+def test_a_rate_change_of_exactly_yaw_steady_deg_s_is_steady() -> None:
+    change = math.degrees(math.radians(RATE) - math.radians(RATE - 4.0))
+    config = ThrusterWatchConfig(yaw_steady_deg_s=change)
+    assert _samples(config, _turn(), RATE, before_rate_deg_s=RATE - 4.0) == 1
+    assert _samples(config, _turn(), RATE, before_rate_deg_s=RATE - 4.1) == 0
+
+
+def test_a_turn_slower_than_yaw_rate_min_is_no_sample() -> None:
+    assert _samples(ThrusterWatchConfig(), _turn(), 5.0) == 0  # 5 < 8 deg/s
+    assert _samples(ThrusterWatchConfig(), _turn(), -RATE) == 0  # against the effort
+    at_min = math.degrees(math.radians(9.0))
+    assert _samples(ThrusterWatchConfig(yaw_rate_min_deg_s=at_min), _turn(), 9.0) == 1
+
+
+def test_after_a_detection_no_more_turn_samples_are_taken() -> None:
+    watch = _judged(QUICK, [(0.0, 0.0, -6.0), (0.2, 0.2, -6.0)])
+    assert watch.fault() is not None
+    watch.offer_attitude(attitude(0.0, RATE), 9.7)
+    watch.offer_attitude(attitude(0.0, RATE), 10.0)
+    watch.offer_servo(_turn(), 10.0)
+    assert watch.turn_samples == 0
+
+
+def _slow_turns(config: ThrusterWatchConfig, t0: float, rate: float) -> ThrusterWatch:
+    watch = ThrusterWatch(config)
+    for i in range(config.yaw_samples):
+        t = t0 + i
+        watch.offer_attitude(attitude(0.0, rate), t - 0.3)
+        watch.offer_attitude(attitude(0.0, rate), t)
+        watch.offer_servo(_turn(), t)
+    return watch
+
+
+def test_slow_turns_late_in_a_long_run_are_still_a_dead_horizontal() -> None:
+    found = _slow_turns(ThrusterWatchConfig(), 500.0, 30.0).fault()
+    assert found is not None and found[0] == "horizontal"
+
+
+def test_an_authority_of_exactly_yaw_authority_min_is_healthy() -> None:
+    config = ThrusterWatchConfig()
+    rate = 40.0
+    yaw = efforts(servo_pwm(_turn()))["yaw"]
+    expected = config.yaw_rate_gain_deg_s * math.sqrt(abs(yaw) - config.yaw_dead_band)
+    authority = math.degrees(math.radians(rate)) * 1.0 / expected
+    at = ThrusterWatchConfig(yaw_authority_min=authority)
+    assert _slow_turns(at, 10.0, rate).fault() is None
+    assert _slow_turns(at, 10.0, rate * 0.99).fault() is not None
