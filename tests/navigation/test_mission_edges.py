@@ -6,9 +6,12 @@ The failsafe and operator hooks (``hold``/``resume`` from several holders, ``abo
 
 from __future__ import annotations
 
+from rovapp.behaviours.geometry import front_distance
+from rovapp.messages import Topics
 from rovapp.mission import Mission, MissionConfig, MissionTimeouts, Phase
 
-from .test_mission import Rig, fast
+from .scans import SECTOR, corner_ranges, scan, wall_ranges
+from .test_mission import DT, Rig, fast
 
 
 async def test_holds_stack_and_the_held_time_does_not_count_against_the_timeout() -> None:
@@ -97,3 +100,83 @@ async def test_restart_goes_back_to_the_first_phase_and_keeps_the_holds() -> Non
     acquiring = Mission(MissionConfig(), rig.bus)
     acquiring.restart()
     assert acquiring.phase is Phase.SCAN
+
+
+async def _following(rig: Rig) -> None:
+    rig.contour = (0, 0.1)  # the classifier keeps saying "wall"
+    await rig.run(3.0, lambda m: m.phase is Phase.FOLLOW)
+    assert rig.mission.phase is Phase.FOLLOW
+    await rig.run(5.0)  # past min_wall_time_s
+
+
+async def test_the_front_net_needs_two_short_scans_in_a_row() -> None:
+    rig = Rig(fast())
+    await _following(rig)
+    rig.ranges = wall_ranges(0.8)
+    await rig.run(0.5)
+    for _ in range(2):  # two single short scans, each followed by normal ones
+        rig.ranges = corner_ranges(0.8, 0.25)
+        await rig.run(DT)
+        rig.ranges = wall_ranges(0.8)
+        await rig.run(0.5)
+        assert rig.mission.phase is Phase.FOLLOW
+    rig.ranges = corner_ranges(0.8, 0.25)
+    await rig.run(DT)
+    assert rig.mission.phase is Phase.FOLLOW
+    await rig.run(DT)  # the second in a row
+    assert rig.mission.phase is Phase.TURN
+    assert rig.mission.status(rig.clock.now()).corners_forced == 1
+
+
+async def test_one_short_scan_read_in_several_cycles_is_one_scan() -> None:
+    rig = Rig(fast())
+    await _following(rig)
+    rig.bus.publish(Topics.SONAR, scan(rig.clock.now(), corner_ranges(0.8, 0.25)))
+    rig.ranges = None  # no newer scan: the mission reads the same one again each cycle
+    await rig.run(1.0)
+    assert rig.mission.phase is Phase.FOLLOW
+
+
+async def test_without_sonar_the_front_net_never_turns() -> None:
+    rig = Rig(fast())
+    await _following(rig)
+    await rig.run(5.0)
+    assert rig.mission.phase is Phase.FOLLOW
+
+
+async def test_a_wall_exactly_front_stop_m_ahead_is_not_yet_too_close() -> None:
+    ranges = corner_ranges(0.8, 0.3)
+    ahead = front_distance(SECTOR, ranges)
+    assert ahead is not None
+    rig = Rig(fast(front_stop_m=ahead))
+    await _following(rig)
+    rig.ranges = ranges
+    await rig.run(1.0)
+    assert rig.mission.phase is Phase.FOLLOW
+
+
+async def test_circuits_and_depth_legs_are_counted_in_the_status() -> None:
+    cfg = fast(circuits_per_depth=2, depths_m=(0.5, 1.0, 1.5))
+    rig = Rig(cfg)
+    rig.depth = 0.5
+    statuses = []
+    for leg, depth in enumerate((0.5, 1.0, 1.5)):
+        for _ in range(8):  # two circuits of four walls at this depth
+            await rig.corner()
+            statuses.append(rig.mission.status(rig.clock.now()))
+        if leg < 2:
+            assert rig.mission.phase is Phase.DEPTH_CHANGE
+            rig.depth = depth + 0.5
+            await rig.run(2.0)
+            assert rig.mission.phase is Phase.FOLLOW
+    assert rig.mission.phase is Phase.SURFACE
+    first = statuses[3]  # after the first circuit: on with the second at the same depth
+    assert (first.circuits_completed, first.walls_in_circuit, first.phase) == (1, 0, Phase.FOLLOW)
+    assert (first.depth_index, first.depth_ref_m, first.circuits_planned) == (0, 0.5, 6)
+    assert first.wall_distance_m == cfg.wall_distance_m[first.wall]
+    assert [s.walls_in_circuit for s in statuses[:4]] == [1, 2, 3, 0]
+    second_leg = statuses[11]
+    assert (second_leg.depth_index, second_leg.depth_ref_m) == (1, 1.0)
+    last = statuses[-1]
+    assert (last.circuits_completed, last.depth_index) == (6, 2)
+    assert last.stamp == rig.clock.now()
