@@ -19,6 +19,7 @@ from rovapp.messages import (
     HeadingReading,
     MavlinkTelemetry,
     RangeReading,
+    SafetyStatus,
     SensorHealth,
     SensorState,
     SonarScan,
@@ -822,3 +823,68 @@ def test_an_authority_of_exactly_yaw_authority_min_is_healthy() -> None:
     at = ThrusterWatchConfig(yaw_authority_min=authority)
     assert _slow_turns(at, 10.0, rate).fault() is None
     assert _slow_turns(at, 10.0, rate * 0.99).fault() is not None
+
+
+# -- what the supervisor publishes ----------------------------------------------------------------
+def _depth_at(rig: Rig, t: float, depth_m: float) -> None:
+    rig.feed(t)
+    rig.bus.publish(Topics.DEPTH, DepthReading(t, depth_m, 1.1e5, 15.0, "bar30"))
+    rig.sup.check(t)
+
+
+def test_the_status_names_the_faults_the_counts_and_the_mission() -> None:
+    config = SafetyConfig.model_validate({"reactions": {"depth_limit": {"reaction": "pause_hold"}}})
+    rig = Rig(config)
+    status = rig.bus.queue(Topics.SAFETY, "test", 100)
+    for t in (0.0, 0.25, 0.5):
+        _depth_at(rig, t, 1.0)
+    _depth_at(rig, 0.75, 3.0)  # exactly max_depth_m: not beyond it
+    assert ("depth_limit", "depth") not in rig.sup.active
+    _depth_at(rig, 1.0, 3.25)
+    _depth_at(rig, 1.25, 3.5)
+    assert rig.sup.active[("depth_limit", "depth")].detail == "3.50 m"  # the latest reading
+    _depth_at(rig, 1.5, 1.0)
+    _depth_at(rig, 1.75, 3.25)  # a second episode
+    published = []
+    while (msg := status.poll()) is not None:
+        published.append(msg)
+    assert [s.stamp for s in published] == [0.0, 1.0, 1.5, 1.75]  # on changes, else once a second
+    last = published[-1]
+    assert (last.active, last.counts) == (("depth_limit:depth",), {"depth_limit": 2})
+    now = rig.sup.status(1.75)
+    assert now == SafetyStatus(
+        1.75, "neutral", True, False, ("depth_limit:depth",), {"depth_limit": 2}
+    )
+    cleared = [e for e in rig.sup.events if not e.active]
+    assert [(e.stamp, e.fault) for e in cleared] == [(1.5, "depth_limit")]
+
+
+def test_a_quiet_supervisor_publishes_its_status_once_a_second() -> None:
+    rig = Rig()
+    status = rig.bus.queue(Topics.SAFETY, "test", 100)
+    for t in (0.0, 0.25, 0.5, 0.75, 1.0, 1.25, 1.75, 2.0):
+        rig.feed(t)
+        rig.sup.check(t)
+    stamps = []
+    while (msg := status.poll()) is not None:
+        stamps.append(msg.stamp)
+    assert stamps == [0.0, 1.0, 2.0]  # exactly a second after the last one, each time
+
+
+def test_a_leak_is_reported_by_the_autopilot() -> None:
+    rig = Rig()
+    rig.run(0.0, 0.2)
+    leak = {"onboard_control_sensors_enabled_extended": LEAK_BIT}
+    rig.bus.publish(Topics.TELEMETRY, MavlinkTelemetry(0.22, "SYS_STATUS", leak))
+    rig.run(0.25, 0.25)
+    assert [(e.fault, e.source, e.detail) for e in rig.sup.events] == [
+        ("leak", "autopilot", "SYS_STATUS reports a leak")
+    ]
+
+
+def test_without_expect_mode_a_mode_change_is_not_judged() -> None:
+    rig = Rig(SafetyConfig(expect_mode=False))
+    rig.run(0.0, 1.0)
+    rig.link.beat(3.0, armed=True, custom_mode=19)  # a gap, armed, MANUAL
+    rig.sup.check(3.0)
+    assert not [e for e in rig.sup.events if e.fault == "autopilot_reset"]
