@@ -180,3 +180,12 @@ async def test_circuits_and_depth_legs_are_counted_in_the_status() -> None:
     last = statuses[-1]
     assert (last.circuits_completed, last.depth_index) == (6, 2)
     assert last.stamp == rig.clock.now()
+
+
+async def test_front_stop_m_zero_switches_the_front_net_off() -> None:
+    rig = Rig(fast(front_stop_m=0.0))
+    await _following(rig)
+    rig.ranges = corner_ranges(0.8, 0.1)  # a wall right ahead: only the classifier may turn
+    await rig.run(2.0)
+    assert rig.mission.phase is Phase.FOLLOW
+    assert rig.mission.status(rig.clock.now()).corners_forced == 0
