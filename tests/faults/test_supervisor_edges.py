@@ -888,3 +888,13 @@ def test_without_expect_mode_a_mode_change_is_not_judged() -> None:
     rig.link.beat(3.0, armed=True, custom_mode=19)  # a gap, armed, MANUAL
     rig.sup.check(3.0)
     assert not [e for e in rig.sup.events if e.fault == "autopilot_reset"]
+
+
+def test_sonar_beams_without_an_echo_are_no_fault() -> None:
+    rig = Rig()
+    nan_beams = (0.82, math.nan, 0.82, math.nan, 0.82)
+    for i in range(30):  # 1.5 s of scans with NaN (no echo) beams
+        t = i * 0.05
+        rig.feed(t, sonar=nan_beams)
+        rig.sup.check(t)
+    assert not rig.sup.events
