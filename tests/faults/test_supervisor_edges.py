@@ -893,7 +893,7 @@ def test_without_expect_mode_a_mode_change_is_not_judged() -> None:
 def test_sonar_beams_without_an_echo_are_no_fault() -> None:
     rig = Rig()
     nan_beams = (0.82, math.nan, 0.82, math.nan, 0.82)
-    for i in range(30):  # 1.5 s of scans with NaN (no echo) beams
+    for i in range(100):  # 5 s of scans with NaN (no echo) beams: past any stale_s
         t = i * 0.05
         rig.feed(t, sonar=nan_beams)
         rig.sup.check(t)
