@@ -32,30 +32,21 @@ from rovapp.messages import (
 from rovapp.mission import Mission, MissionConfig, MissionTimeouts, Phase
 from rovapp.plugins import Lifecycle, PluginContext, PluginInfo, PluginKind
 
+from .test_control import ExplodingBehaviour
 from .test_mission import Rig as MissionRig
 
 
-class Const:
+class Const(ExplodingBehaviour):
     """A behaviour that commands a constant on one DOF and reports a fixed error."""
 
     def __init__(self, name: str, dof: Dof, value: float, error: float | None = None) -> None:
+        super().__init__()
         self.name = name
         self.dofs = frozenset({dof})
         self.dof = dof
         self.value = value
         self.error = error
-        self._state = Lifecycle.CONFIGURED
         self.steps = 0
-
-    @property
-    def state(self) -> Lifecycle:
-        return self._state
-
-    def activate(self) -> None:
-        self._state = Lifecycle.ACTIVE
-
-    def deactivate(self) -> None:
-        self._state = Lifecycle.INACTIVE
 
     def step(self, now: float) -> BehaviourCommand | None:
         self.steps += 1
