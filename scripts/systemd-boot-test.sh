@@ -7,7 +7,7 @@
 #   3 a watchdog kill (SIGSTOP until WatchdogSec fires): restarted, disarmed, idle
 #   4 an offline upgrade runs the new version; a same-version reinstall is refused or forced
 #   5 `systemd-analyze security rovapp` inside the container
-# Needs root and minutes (~10 with the default outage): not part of CI. docs/boot-test.md.
+# Needs root and minutes (~13 with the default 10-minute outage): not part of CI; docs/boot-test.md.
 #
 # Usage: sudo scripts/systemd-boot-test.sh            (BOOT_TEST_* variables: docs/boot-test.md)
 set -euo pipefail
@@ -28,7 +28,7 @@ die() { printf 'systemd-boot-test: %s\n' "$*" >&2; exit 2; }
 
 # -- prerequisites --------------------------------------------------------------------------------
 [ "$(id -u)" = 0 ] || die "needs root (debootstrap, systemd-nspawn, nsenter): run it with sudo"
-for tool in debootstrap systemd-nspawn nsenter; do
+for tool in debootstrap systemd-nspawn nsenter flock git; do
   command -v "$tool" >/dev/null ||
     die "$tool not found: apt-get install debootstrap systemd-container util-linux"
 done
@@ -94,6 +94,9 @@ cleanup() {
   fi
   exit "$rc"
 }
+mkdir -p "$cache"
+exec 9>"$cache/lock"
+flock -n 9 || die "another boot test is running with $cache (its lock: $cache/lock)"
 trap cleanup EXIT
 trap 'echo "interrupted" >&2; exit 130' INT TERM
 
@@ -110,6 +113,9 @@ if [ ! -f "$base/.rovapp-boot-test-complete" ] || [ "$(cat "$base/.rovapp-boot-t
 else
   say "root file system: cached $base"
 fi
+if awk -v r="$run_dir/" 'index($2, r) == 1 { found = 1 } END { exit !found }' /proc/mounts; then
+  die "something is still mounted below $run_dir (a killed run?): umount it first"
+fi
 rm -rf "$run_dir"
 mkdir -p "$run_dir" "$out"
 say "copying the root file system for this run"
@@ -123,10 +129,13 @@ ln -sf /dev/null "$rootfs/etc/systemd/system/systemd-networkd-wait-online.servic
 src=$rootfs/root/rovapp-src
 mkdir -p "$src"
 # the working tree's tracked and new files (not .venv, caches, build output)
-(cd "$repo" && git ls-files -z --cached --others --exclude-standard | tar --null -T - -cf - 2>/dev/null) |
+(cd "$repo" && git ls-files -z --cached --others --exclude-standard | grep -zv '^\.venv$' |
+  tar --null -T - -cf - 2>/dev/null) |
   tar -xf - -C "$src"
 install -D -m 0644 "$repo/scripts/boot-test/status.py" "$rootfs/usr/local/lib/rovapp-boot-test/status.py"
 version=$(awk -F'"' '/^version *= *"/ { print $2; exit }' "$src/pyproject.toml")
+# a version computed at build time: the test's versions are then 0+boottest.…
+version=${version:-0}
 wheels=$cache/wheels   # the dependencies, cached between runs
 mkdir -p "$wheels" "$run_dir/wh-base" "$run_dir/wh-new" "$run_dir/wh-same"
 
@@ -178,7 +187,7 @@ boot() {
   # OS bookworm; --system-call-filter=bpf: without it DevicePolicy= is silently not enforced.
   SYSTEMD_NSPAWN_UNIFIED_HIERARCHY=1 systemd-nspawn --quiet --boot --register=no --keep-unit \
     --machine="$machine" --directory="$rootfs" --private-network \
-    --system-call-filter=bpf --bind="$out:/boot-test-out" \
+    --system-call-filter=bpf \
     </dev/null >"$out/console.log" 2>&1 &
   nspawn_pid=$!
   local _
@@ -202,8 +211,8 @@ boot() {
 # in_ct CMD...: run CMD in the container's namespaces, as root, with a clean environment. It is
 # a child of this script, not of the container's systemd: long-lived things go via systemd-run.
 in_ct() {
-  nsenter --target "$leader" --mount --uts --ipc --net --pid --cgroup --root --wd=/ -- \
-    /usr/bin/env -i PATH=/usr/local/sbin:/usr/local/bin:/usr/sbin:/usr/bin:/sbin:/bin \
+  nsenter --target "$leader" --mount --uts --ipc --net --pid --cgroup --root -- \
+    /usr/bin/env -i --chdir=/ PATH=/usr/local/sbin:/usr/local/bin:/usr/sbin:/usr/bin:/sbin:/bin \
     LANG=C.UTF-8 SYSTEMD_PAGER= SYSTEMD_COLORS=0 "$@"
 }
 show() { in_ct systemctl show -p "$2" --value "$1"; }
@@ -289,16 +298,19 @@ verdict() {
   failures=$(grep -c "Failed with result" <<<"$journal" || true)
   armings=$(printf '%s\n%s\n' "$journal" "$sim_journal" | grep -Ec "$arm_pattern" || true)
   failed_samples=$(grep -c '^[0-9]* failed ' "$samples" || true)
-  armed_samples=$(grep -c '| [a-z_-]* true |' "$samples" || true)
+  # armed again once it had been seen disarmed (the mission of check 2 is armed until the
+  # outage takes effect)
+  armed_samples=$(awk -F' [|] ' '{ split($2, f, " ") }
+    f[2] != "true" { seen = 1 } seen && f[2] == "true" { n++ } END { print n + 0 }' "$samples")
   [ "$repeated" = 0 ] ||
-    { ok=FAIL; why+=("systemd gave up $(gave_up_after "$journal") s after the first start: \"Start request repeated too quickly\""); }
+    { ok=FAIL; why+=("systemd gave up $(gave_up_after "$journal") s after the check's first start: \"Start request repeated too quickly\""); }
   [ "$failed_samples" = 0 ] || { ok=FAIL; why+=("ActiveState=failed in $failed_samples one-second samples"); }
   if [ "$allow_restart" = 0 ] && [ "$failures" != 0 ]; then
     ok=FAIL; why+=("the unit failed (and was restarted) $failures times: it should have stayed up")
   fi
-  [ "$up_ok" = 0 ] || { ok=FAIL; why+=("not active and idle within ${ready_s}s of the autopilot's return"); }
+  [ "$up_ok" = 0 ] || { ok=FAIL; why+=("not back to active and idle (limit ${ready_s}s)"); }
   [ "$now" = "idle false" ] || { ok=FAIL; why+=("service answers \"$now\" (want \"idle false\")"); }
-  [ "$armed_samples" = 0 ] || { ok=FAIL; why+=("armed in $armed_samples samples"); }
+  [ "$armed_samples" = 0 ] || { ok=FAIL; why+=("armed again in $armed_samples samples after being disarmed"); }
   [ "$armings" = 0 ] || { ok=FAIL; why+=("arming in the journal: $armings line(s)"); }
   record "$name" "$ok" "${why[@]}" "$@" "now: $props; status (state armed): $now" \
     "journal: $failures x \"Failed with result\", $repeated x \"Start request repeated too quickly\", $armings arming line(s): $out/journal-check$tag.txt" \
@@ -407,8 +419,9 @@ up_ok=0; waited=$(wait_up "$ready_s" "$out/samples-4.txt") || up_ok=1
 v_after=$(reported_version)
 ok=PASS
 [ "$rc" = 0 ] && [ "$v_after" = "$v_new" ] && [ "$up_ok" = 0 ] || ok=FAIL
+upgraded=$ok
 record "4a offline upgrade runs the new version" "$ok" \
-  "installer exit $rc: $(grep -E '^(run|done|nothing)' "$out/upgrade.txt" | tr '\n' ';' | cut -c1-300)" \
+  "installer exit $rc: $(grep -E '^(run |done|nothing|rovapp: error)' "$out/upgrade.txt" | tr '\n' ';' | cut -c1-400)" \
   "service reports $v_before before, $v_after after (want $v_new); after the upgrade: $waited; $out/upgrade.txt"
 
 same_whl=$(cd "$rootfs/wheelhouse-same" && ls rovapp-*.whl)
@@ -417,9 +430,14 @@ rc=0; installer /wheelhouse-same "$same_whl" >"$out/same-version.txt" 2>&1 || rc
 wait_up "$ready_s" "$out/samples-4.txt" >/dev/null || true
 marker=$(in_ct sh -c 'ls /opt/rovapp/venv/lib/python3*/site-packages/rovapp/_boot_test_marker.py 2>/dev/null' || true)
 code=$([ -n "$marker" ] && echo "the new code is installed" || echo "the OLD code is still installed")
-summary="exit $rc: $(grep -vE '^keep' "$out/same-version.txt" | tr '\n' ';' | cut -c1-300)"
-if [ "$rc" != 0 ]; then
-  ok=PASS; how="refused"
+summary="exit $rc: $(grep -E '^(run |create |replace |done|nothing|note|rovapp: error)' "$out/same-version.txt" | tr '\n' ';' | cut -c1-400)"
+refusal=$(grep '^rovapp: error:' "$out/same-version.txt" | grep -v 'failed with exit status' || true)
+if [ "$upgraded" != PASS ]; then
+  ok=FAIL; how="not judged: the upgrade path itself failed (4a); exit $rc ($code)"
+elif [ "$rc" != 0 ] && [ -z "$refusal" ]; then
+  ok=FAIL; how="exit $rc, but a command failed rather than the installer refusing ($code)"
+elif [ "$rc" != 0 ]; then
+  ok=PASS; how="refused: $refusal"
   # if the installer has an explicit way to force it, check that it works
   force=$(in_ct rovapp install-service --help | grep -oE -- '--(force|reinstall)[a-z-]*' | head -n 1 || true)
   if [ -n "$force" ]; then
