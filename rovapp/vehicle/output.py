@@ -433,6 +433,11 @@ class OutputStage:
         if self.config.disarm_on_stop and not self._disarmed:
             await self.disarm()
 
+    @property
+    def disarmed(self) -> bool:
+        """True once the autopilot acknowledged this stage's disarm (the stop, or a STOP)."""
+        return self._disarmed
+
     async def disarm(self) -> None:
         """Disarm (forced if refused), without any frame: an operator STOP while not engaged.
 

@@ -110,10 +110,16 @@ def test_short_mission_acquires_a_wall_follows_it_and_takes_a_corner(
     # vary from run to run): at most one, as in the full missions (docs/demo.md)
     assert s["corners"]["detected"] >= 1 and s["corners"]["false"] <= 1
     assert s["wall_distance_rmse_m"] is not None and s["wall_distance_rmse_m"] < 0.05
-    # the stop sequence on the firmware: neutral, then disarmed (the firmware says so)
+    # the stop sequence on the firmware: neutral, then disarmed: the firmware acknowledged the
+    # disarm, and the motors it drives are at 1500
+    output = result.app.parts.output
+    assert output is not None and output.disarmed
     link = result.app.parts.vehicle[0]
     said = [text for _, _, text in link.statustext]
-    assert "Disarming motors" in said
+    if backend == "pymavlink":
+        # and its STATUSTEXT. MAVSDK hands messages over on its own thread, on the wall clock:
+        # this last one can arrive after the lockstep run has closed the link (seen once in CI)
+        assert "Disarming motors" in said
     assert result.runner.sim.motor_pwm == (1500.0,) * 6
     assert result.exit_status == 0 and result.exit_reason == "stop requested"
     assert not firmware_groups()
