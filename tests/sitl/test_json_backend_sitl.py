@@ -89,7 +89,14 @@ def on_backend(backend: str) -> dict[str, str]:
     """
     if backend == "pymavlink":
         return {}
-    return {"vehicle.backend": backend, "vehicle.connection": "tcp:127.0.0.1:5760"}
+    # MAVSDK hands messages over on its own threads, on the wall clock: with the firmware as fast
+    # as it can go (~3-7x) a loaded machine's delivery delay became a control delay of the
+    # firmware's time, and a run once touched a wall. At 2x it stays a small one.
+    return {
+        "vehicle.backend": backend,
+        "vehicle.connection": "tcp:127.0.0.1:5760",
+        "sim.sitl.speedup": 2.0,
+    }
 
 
 @pytest.mark.parametrize("backend", BACKENDS)
