@@ -234,6 +234,17 @@ class SimRunner:
             self._overruns += 1
             self._steps += n - _MAX_CATCH_UP  # give up on lost time rather than spiral
             n = _MAX_CATCH_UP
+        # Catching up after a stall (real time on a busy host), the autopilot still ticks
+        # once per frame's worth of physics, as ArduSub's own loop does on its own board: one
+        # tick over the whole gap would run its rate loop once on a stale state and turn the
+        # vehicle slower than it can (a false "dead thruster" under load). In lockstep n is
+        # one frame, and this is the single tick it always was.
+        per_frame = max(1, round(self.frame_dt / physics_dt))
+        while n > per_frame:
+            self.sim.step(per_frame)
+            self._steps += per_frame
+            n -= per_frame
+            self._autopilot.tick(t0 + self._steps * physics_dt)
         if n > 0:
             self.sim.step(n)
             self._steps += n

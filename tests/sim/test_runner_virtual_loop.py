@@ -7,10 +7,12 @@ run the same frames at the same instants and fail as the task failed.
 from __future__ import annotations
 
 import asyncio
+import math
 
 import pytest
 
 from rovapp.clock import VirtualClock
+from rovapp.sim.autopilot.constants import Mode
 from rovapp.sim.config import SimConfig
 from rovapp.sim.runner import SimRunner
 
@@ -59,3 +61,35 @@ async def test_a_failing_frame_fails_the_run() -> None:
         await task
     assert info.group_contains(RuntimeError, match="frame broke")
     assert clock.now() == 1.0
+
+
+def _turn_rate_after(stall_s: float) -> float:
+    """Yaw rate (deg/s) 4 s into a yaw-stick turn in ALT_HOLD, frames run every ``stall_s``."""
+    clock = VirtualClock()
+    runner = SimRunner(SimConfig(), clock, serve=False)
+    autopilot = runner.autopilot
+    t0 = 0.0
+    runner._frame(t0, t0)
+    boot = 20.0  # past the emulator's boot time, where it refuses to arm like ArduSub
+    autopilot.arm(boot)
+    autopilot.set_mode(Mode.ALT_HOLD)
+    t = boot
+    while t < boot + 4.0 - 1e-9:
+        t += stall_s
+        # the pilot's yaw stick, refreshed as a ground station would (at each frame it gets)
+        autopilot.rc.override([1500, 1500, 1500, 1700, 1500, 1500, 1500, 1500], t)
+        runner._frame(t, t0)
+    return math.degrees(runner.sim.state.rates[2])
+
+
+def test_a_stalled_frame_ticks_the_autopilot_through_the_stall() -> None:
+    """A busy host wakes the real-time loop late; the vehicle must turn as it would have.
+
+    ArduSub runs its rate loop on its own board whatever the companion does. The simulator
+    catching up 0.5 s of physics with one autopilot tick would run that loop once on a stale
+    state: the turn came out slower, which the dead-thruster detector read as a lost thruster.
+    """
+    smooth = _turn_rate_after(SimRunner(SimConfig(), VirtualClock(), serve=False).frame_dt)
+    stalled = _turn_rate_after(0.5)
+    assert smooth > 5.0  # 9.3 deg/s; one tick per 0.5 s stall turned it backwards at -38
+    assert stalled == pytest.approx(smooth, rel=0.05)
