@@ -167,6 +167,14 @@ class ThrusterWatchConfig(StrictModel):
     yaw_steady_deg_s: float = Field(
         4.0, gt=0, le=90, description="... and a yaw rate that changed less than this in 0.3 s"
     )
+    yaw_effort_steady: float = Field(
+        0.05,
+        ge=0,
+        le=2,
+        description="... and a yaw effort that stayed within this for 0.3 s (simulator: steady "
+        "turns wobble 0.02-0.04, also with a horizontal lost; turns sampled while the effort "
+        "moved more read authorities of 0.29-0.39 at 6x noise)",
+    )
     yaw_rate_min_deg_s: float = Field(
         8.0,
         ge=0,

@@ -25,6 +25,15 @@ change); the response is ``ATTITUDE`` (roll, yaw rate). On the vectored frame
   cannot be told from yaw alone.
 
 No clock and no bus: the supervisor feeds telemetry fields with their stamps and asks.
+
+**Whose time.** Both tests compare samples in time (a rate 0.3 s ago, an effort within
+``effort_max_age_s``, seconds of roll). They use the autopilot's own clock, ATTITUDE
+``time_boot_ms`` and SERVO_OUTPUT_RAW ``time_usec`` (both counted from the autopilot's boot;
+``time_usec`` is 32 bits and wraps every 71.6 min, as ArduSub's ``micros()`` does), not the
+arrival stamps: on a loaded companion computer messages are read in bursts, and arrival times
+then say little about when the vehicle did what (a busy host once paired a turn's rate with an
+effort of another moment and read "yaw authority 0.87"). Fields without those clocks (a test
+feeding plain dicts) fall back to the arrival stamps, for both kinds alike.
 """
 
 from __future__ import annotations
@@ -52,6 +61,9 @@ _VERTICAL_SIDE = {5: 1.0, 6: -1.0}
 _STEADY_LOOKBACK_S = 0.3
 _ATTITUDE_MAX_AGE_S = 0.25
 _ATTITUDE_KEPT = 16
+_EFFORTS_KEPT = 16
+#: SERVO_OUTPUT_RAW.time_usec is a uint32 of microseconds: it wraps after this many seconds.
+_USEC_WRAP_S = 2**32 / 1e6
 
 
 def efforts(pwm: tuple[float, ...]) -> dict[str, float]:
@@ -95,14 +107,21 @@ class ThrusterWatch:
     def __init__(self, config: ThrusterWatchConfig) -> None:
         self.config = config
         self._attitude: deque[tuple[float, float, float]] = deque(maxlen=_ATTITUDE_KEPT)
+        self._yaw_efforts: deque[tuple[float, float]] = deque(maxlen=_EFFORTS_KEPT)
         self._efforts: dict[str, float] | None = None
-        self._efforts_stamp = -math.inf
+        self._efforts_time = -math.inf
         self._roll_score = 0.0  # seconds of "rolled and fighting it", leaky
-        self._roll_stamp: float | None = None
+        self._roll_time: float | None = None
         self._authority: deque[tuple[float, float]] = deque(maxlen=max(1, config.yaw_samples))
+        #: Whose clock the samples are on: the autopilot's (its messages carry their time) or
+        #: the arrival stamps (fields without it); decided by the first message.
+        self._autopilot_clock: bool | None = None
+        self._latest = -math.inf
         self.detected: tuple[str, str] | None = None
         #: Turn samples judged so far (the horizontal test needs turns to say anything).
         self.turn_samples = 0
+        #: Messages left out: without their time field while the autopilot's clock is in use.
+        self.untimed = 0
         #: How close each test came to firing: the lowest median yaw authority and the longest
         #: roll count seen (false-alarm margins of fault-free runs).
         self.lowest_authority = math.inf
@@ -115,28 +134,60 @@ class ThrusterWatch:
         rate = float(fields.get("yawspeed", math.nan))
         if not (math.isfinite(roll) and math.isfinite(rate)):
             return
-        self._attitude.append((stamp, roll, rate))
-        self._judge_roll(roll, stamp)
+        boot_ms = fields.get("time_boot_ms")
+        t = self._time(None if boot_ms is None else float(boot_ms) / 1000.0, stamp)
+        if t is None:
+            return
+        self._attitude.append((t, roll, rate))
+        self._judge_roll(roll, t)
 
     def offer_servo(self, fields: Mapping[str, float], stamp: float) -> None:
         """Take one SERVO_OUTPUT_RAW received at ``stamp``."""
         pwm = servo_pwm(fields)
         if pwm is None:
             return
+        usec = fields.get("time_usec")
+        raw = None if usec is None else float(usec) / 1e6
+        if raw is not None and math.isfinite(self._latest):
+            # Unwrap the 32-bit microseconds onto the attitude's millisecond clock.
+            raw += round((self._latest - raw) / _USEC_WRAP_S) * _USEC_WRAP_S
+        t = self._time(raw, stamp)
+        if t is None:
+            return
         self._efforts = efforts(pwm)
-        self._efforts_stamp = stamp
-        self._judge_turn(self._efforts, stamp)
+        self._efforts_time = t
+        self._yaw_efforts.append((t, self._efforts["yaw"]))
+        self._judge_turn(self._efforts, t)
+
+    def _time(self, autopilot_s: float | None, stamp: float) -> float | None:
+        """The sample's time on the watch's clock; ``None`` to leave the sample out."""
+        if self._autopilot_clock is None:
+            self._autopilot_clock = autopilot_s is not None
+        if not self._autopilot_clock:
+            t = stamp
+        elif autopilot_s is None:
+            self.untimed += 1
+            return None
+        else:
+            t = autopilot_s
+        if t < self._latest - 1.0:
+            # The clock went back: the autopilot rebooted. What came before says nothing now.
+            self._attitude.clear()
+            self._yaw_efforts.clear()
+            self._efforts, self._efforts_time, self._roll_time = None, -math.inf, None
+        self._latest = t if t < self._latest - 1.0 else max(self._latest, t)
+        return t
 
     # -- the two tests ------------------------------------------------------------------------
-    def _judge_roll(self, roll: float, stamp: float) -> None:
+    def _judge_roll(self, roll: float, t: float) -> None:
         c = self.config
-        last, self._roll_stamp = self._roll_stamp, stamp
+        last, self._roll_time = self._roll_time, t
         if last is None or self._efforts is None or self.detected is not None:
             return
-        dt = min(max(stamp - last, 0.0), 1.0)
+        dt = min(max(t - last, 0.0), 1.0)
         e = self._efforts
         # An effort older than effort_max_age_s (2.5 periods at 5 Hz) says nothing about now.
-        fresh = stamp - self._efforts_stamp <= c.effort_max_age_s
+        fresh = abs(t - self._efforts_time) <= c.effort_max_age_s
         rolled = abs(roll) >= math.radians(c.roll_limit_deg)
         fighting = e["roll"] * roll < 0 and abs(e["roll"]) >= c.roll_effort_min
         if fresh and rolled and fighting:
@@ -156,7 +207,20 @@ class ThrusterWatch:
                 f"{e['roll']:+.2f} for {self._roll_score:.1f} s",
             )
 
-    def _judge_turn(self, e: Mapping[str, float], stamp: float) -> None:
+    def _steady_effort(self, yaw: float, t: float) -> bool:
+        """The yaw effort stayed within ``yaw_effort_steady`` of ``yaw`` for the look-back.
+
+        The model is a steady turn's: an effort that just changed (a noisy heading command, a
+        control loop that ran late on a busy host) has not produced its rate yet.
+        """
+        older = [s for s, _ in self._yaw_efforts if s <= t - _STEADY_LOOKBACK_S + 1e-6]
+        if not older:
+            return False
+        start = older[-1]  # the effort the look-back began with, and every one since
+        steady = self.config.yaw_effort_steady
+        return all(abs(e - yaw) <= steady for s, e in self._yaw_efforts if s >= start)
+
+    def _judge_turn(self, e: Mapping[str, float], t: float) -> None:
         c = self.config
         if self.detected is not None or not self._attitude:
             return
@@ -165,10 +229,12 @@ class ThrusterWatch:
         if not (c.yaw_effort_min <= abs(yaw) <= c.yaw_effort_max and pure):
             return
         t_now, _, rate = self._attitude[-1]
-        if stamp - t_now > _ATTITUDE_MAX_AGE_S:
+        if abs(t - t_now) > _ATTITUDE_MAX_AGE_S:
             return
         before = [a for a in self._attitude if a[0] <= t_now - _STEADY_LOOKBACK_S + 1e-6]
         if not before or abs(math.degrees(rate - before[-1][2])) > c.yaw_steady_deg_s:
+            return
+        if not self._steady_effort(yaw, t):
             return
         if math.degrees(rate) * math.copysign(1.0, yaw) < c.yaw_rate_min_deg_s:
             # not a turn: ArduSub's rate loop has an integrator, so it holds yaw effort
@@ -182,8 +248,8 @@ class ThrusterWatch:
         expected = c.yaw_rate_gain_deg_s * math.sqrt(past)
         self.turn_samples += 1
         authority = math.degrees(rate) * math.copysign(1.0, yaw) / expected
-        self._authority.append((stamp, authority))
-        while self._authority and stamp - self._authority[0][0] > c.yaw_window_s:
+        self._authority.append((t, authority))
+        while self._authority and t - self._authority[0][0] > c.yaw_window_s:
             self._authority.popleft()
         if len(self._authority) < c.yaw_samples:
             return

@@ -736,6 +736,7 @@ def _samples(
     watch = ThrusterWatch(config)
     before = rate_deg_s if before_rate_deg_s is None else before_rate_deg_s
     watch.offer_attitude(attitude(0.0, before), before_at)
+    watch.offer_servo(fields, servo_at - 0.4)  # the same effort for the look-back
     watch.offer_attitude(attitude(0.0, rate_deg_s), 10.0)
     watch.offer_servo(fields, servo_at)
     return watch.turn_samples
@@ -804,6 +805,7 @@ def _slow_turns(config: ThrusterWatchConfig, t0: float, rate: float) -> Thruster
     for i in range(config.yaw_samples):
         t = t0 + i
         watch.offer_attitude(attitude(0.0, rate), t - 0.3)
+        watch.offer_servo(_turn(), t - 0.4)  # the same effort for the look-back
         watch.offer_attitude(attitude(0.0, rate), t)
         watch.offer_servo(_turn(), t)
     return watch

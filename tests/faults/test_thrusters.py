@@ -169,3 +169,109 @@ async def test_supervisor_disarms_on_a_dead_thruster_and_counts_it() -> None:
 def test_the_detector_can_be_switched_off() -> None:
     rig = Rig(SafetyConfig(thrusters=ThrusterWatchConfig(enabled=False)))
     assert rig.sup.thrusters is None
+
+
+# -- whose time: the autopilot's clock, not the arrival stamps --------------------------------
+def _turn_sequence() -> list[tuple[str, float, dict[str, float]]]:
+    """A spin-up and a steady healthy turn as the autopilot sends them: (kind, time, fields).
+
+    ATTITUDE at 10 Hz with ``time_boot_ms``, SERVO_OUTPUT_RAW at 5 Hz with ``time_usec``; the
+    effort steps up at 2 s and the rate follows it within ~1 s.
+    """
+    steady = C.yaw_rate_gain_deg_s * math.sqrt(0.15 - C.yaw_dead_band)
+    out: list[tuple[str, float, dict[str, float]]] = []
+    for i in range(100):
+        t = 0.1 * i
+        rate = 0.0 if t < 2.0 else steady * min(1.0, (t - 2.0) / 1.0)
+        out.append(("attitude", t, attitude(0.0, rate) | {"time_boot_ms": 1000.0 * t}))
+        if i % 2 == 0:
+            fields = servo(yaw=0.15 if t >= 2.0 else 0.0)
+            out.append(("servo", t, fields | {"time_usec": 1e6 * t}))
+    return out
+
+
+def _deliver(arrival: list[float]) -> ThrusterWatch:
+    watch = ThrusterWatch(C)
+    for (kind, _, fields), stamp in zip(_turn_sequence(), arrival, strict=True):
+        if kind == "attitude":
+            watch.offer_attitude(fields, stamp)
+        else:
+            watch.offer_servo(fields, stamp)
+    return watch
+
+
+def test_samples_are_judged_on_the_autopilot_clock_whatever_the_arrival() -> None:
+    """A busy host reads messages in bursts: the same turn must give the same judgement."""
+    sent = [t for _, t, _ in _turn_sequence()]
+    even = _deliver([100.0 + t for t in sent])
+    # Read in bursts every 0.7 s (a stalled event loop), each burst stamped within 1 ms.
+    bursts = [100.0 + 0.7 * math.ceil(t / 0.7) + 1e-4 * i for i, t in enumerate(sent)]
+    bursty = _deliver(bursts)
+    assert even.turn_samples >= C.yaw_samples
+    assert (bursty.turn_samples, bursty.lowest_authority) == (
+        even.turn_samples,
+        even.lowest_authority,
+    )
+    assert even.lowest_authority == pytest.approx(1.0, abs=0.01)
+    assert bursty.fault() is None
+
+
+def test_servo_time_usec_wraps_onto_the_attitude_clock() -> None:
+    """time_usec is 32 bits (71.6 min): past the wrap the samples still pair."""
+    wrap = 2**32 / 1e6
+    watch = ThrusterWatch(C)
+    rate = C.yaw_rate_gain_deg_s * math.sqrt(0.15 - C.yaw_dead_band)
+    for i in range(40):
+        t = 5000.0 + 0.1 * i
+        watch.offer_attitude(attitude(0.0, rate) | {"time_boot_ms": 1000.0 * t}, 0.0)
+        if i % 2 == 0:
+            usec = 1e6 * (t - wrap)  # what a wrapped uint32 reads
+            watch.offer_servo(servo(yaw=0.15) | {"time_usec": usec}, 0.0)
+    assert watch.turn_samples >= C.yaw_samples
+    assert watch.untimed == 0
+
+
+def test_a_message_without_its_clock_is_left_out_and_counted() -> None:
+    watch = ThrusterWatch(C)
+    watch.offer_attitude(attitude() | {"time_boot_ms": 1000.0}, 5.0)
+    watch.offer_servo(servo(yaw=0.15), 5.0)  # no time_usec: cannot be placed on that clock
+    watch.offer_attitude(attitude(), 5.1)
+    assert watch.untimed == 2
+
+
+def test_an_autopilot_reboot_forgets_the_samples_before_it() -> None:
+    """The clock going back means a reboot: a turn before it does not pair with one after."""
+    watch = ThrusterWatch(C)
+    rate = C.yaw_rate_gain_deg_s * math.sqrt(0.15 - C.yaw_dead_band)
+    watch.offer_attitude(attitude(0.0, rate) | {"time_boot_ms": 600_000.0}, 0.0)
+    watch.offer_servo(servo(yaw=0.15) | {"time_usec": 600_000_000.0}, 0.0)
+    watch.offer_attitude(attitude(0.0, rate) | {"time_boot_ms": 1000.0}, 1.0)
+    # After the reboot the look-back is empty: no sample from one servo message.
+    watch.offer_servo(servo(yaw=0.15) | {"time_usec": 1_000_000.0}, 1.0)
+    assert watch.turn_samples == 0
+
+
+# -- the steady-effort rule: a turn sampled only while its effort held -------------------------
+@pytest.mark.parametrize(("step", "samples"), [(0.02, 1), (-0.02, 1), (0.08, 0), (-0.08, 0)])
+def test_an_effort_that_moved_in_the_look_back_is_no_turn_sample(step: float, samples: int) -> None:
+    """A rate is judged against the effort that made it: not one that just changed."""
+    rate = C.yaw_rate_gain_deg_s * math.sqrt(0.15 - C.yaw_dead_band)
+    watch = ThrusterWatch(C)
+    watch.offer_attitude(attitude(0.0, rate), 9.6)
+    watch.offer_servo(servo(yaw=0.15 - step), 9.6)
+    watch.offer_attitude(attitude(0.0, rate), 10.0)
+    watch.offer_servo(servo(yaw=0.15), 10.0)
+    assert watch.turn_samples == samples
+
+
+def test_the_effort_steadiness_bound_is_inclusive() -> None:
+    rate = C.yaw_rate_gain_deg_s * math.sqrt(0.15 - C.yaw_dead_band)
+    a, b = servo(yaw=0.19), servo(yaw=0.15)
+    moved = abs(efforts(tuple(a.values())[:6])["yaw"] - efforts(tuple(b.values())[:6])["yaw"])
+    for bound, samples in ((moved, 1), (moved * 0.99, 0)):
+        watch = ThrusterWatch(ThrusterWatchConfig(yaw_effort_steady=bound))
+        watch.offer_attitude(attitude(0.0, rate), 9.6)
+        watch.offer_servo(a, 9.6)
+        watch.offer_attitude(attitude(0.0, rate), 10.0)
+        watch.offer_servo(b, 10.0)
+        assert watch.turn_samples == samples
