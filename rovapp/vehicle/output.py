@@ -20,6 +20,12 @@ what a bare release does on a vehicle without a receiver, measured on the real f
 The neutral frames are written before the stop sequence's first suspension point, so even a
 second cancellation arriving during the stop cannot prevent them from leaving (UDP and in-memory
 sends never suspend); only the disarm, which waits for its ACK, can be cut short.
+
+One stop is one sequence: a failsafe, the lifecycle, the loop's own exit and the app's shutdown
+may all ask for it (on a link loss all four do, within a second), and the first one runs it while
+the others wait for it to finish and add nothing; only a disarm that failed on a live link is
+tried again. A stop that fails because the autopilot is already known lost (its HEARTBEAT
+stopped) is expected and logged as a warning with that reason; on a live link it is an error.
 """
 
 from __future__ import annotations
@@ -274,6 +280,12 @@ class OutputStage:
         self._wake: Wakeup | None = None
         self._latched = False
         self._disarmed = False
+        #: The stop sequence ran since the last engagement (later requests add nothing).
+        self._stopped = False
+        #: The exit said "not engaged, nothing sent" (shutdown, then the loop's end: once).
+        self._idle_reported = False
+        # Serialises concurrent stops: a second one waits until the first one's disarm is done.
+        self._stop_lock = asyncio.Lock()
 
     name = "vehicle.output"
 
@@ -306,6 +318,7 @@ class OutputStage:
                 self.log.info("output engaged", mode=mode.value)
             self._latched = False
             self._disarmed = False
+            self._stopped = False
         if self._wake is not None:
             self._wake.set()
 
@@ -325,8 +338,9 @@ class OutputStage:
     async def safe_stop(self) -> None:
         """Latch neutral, send it, then disarm; safe to call at any time, from any task.
 
-        The run loop keeps going (sending neutral each cycle) until it is cancelled or stopped;
-        its own exit then skips the disarm if this one succeeded.
+        The run loop keeps going (sending neutral each cycle) until it is cancelled or stopped.
+        A stop that already ran since the last engagement is not repeated: this waits for it to
+        finish, and only retries its disarm if that failed on a live link.
         """
         self._latched = True
         await self._stop_sequence("safe_stop() called")
@@ -338,9 +352,15 @@ class OutputStage:
         pilot who drives the vehicle: rovapp leaves alone what it does not command.
         """
         if self._mode is OutputMode.OFF:
-            self.log.info("output stopping: not engaged, nothing sent", reason="app shutdown")
+            self._report_idle("app shutdown")
             return
         await self.safe_stop()
+
+    def _report_idle(self, reason: str) -> None:
+        # shutdown() and then the loop's own end both get here: the journal says it once
+        if not self._idle_reported:
+            self._idle_reported = True
+            self.log.info("output stopping: not engaged, nothing sent", reason=reason)
 
     def _fresh(self, cmd: FusedCommand | None, now: float) -> bool:
         return cmd is not None and 0.0 <= now - cmd.stamp <= self.config.watchdog_s
@@ -412,26 +432,48 @@ class OutputStage:
             await self._safe_stop(reason)
 
     async def _safe_stop(self, reason: str) -> None:
-        if self._mode is OutputMode.OFF and (not self._latched or self._disarmed):
+        if self._mode is OutputMode.OFF and not self._latched:
             # Not commanding: the vehicle is idle, or the pilot drives it. Holding the channels
             # at neutral (for RC_OVERRIDE_TIME) or disarming would take it from them.
-            self.log.info("output stopping: not engaged, nothing sent", reason=reason)
+            self._report_idle(reason)
             return
         await self._stop_sequence(reason)
 
     async def _stop_sequence(self, reason: str) -> None:
-        self.log.warning("output stopping: neutral, then disarm", reason=reason)
-        try:
-            # Back to back: every frame is out before the first suspension point (UDP and memory
-            # sends never suspend), and repeats only guard against a lost datagram.
-            for _ in range(self.config.stop_neutral_frames):
-                await self.writer.neutral()
-                self.neutral_frames += 1
-        except ConnectionError:
-            self.log.error("transport closed before neutral could be sent")
-            return
-        if self.config.disarm_on_stop and not self._disarmed:
-            await self.disarm()
+        # Taking a free lock does not suspend, so the first stop's frames still leave at once.
+        async with self._stop_lock:
+            if self._stopped:
+                # Its neutral frames left (the loop sends neutral since, or released the
+                # channels): only a failed disarm is worth a try, while the autopilot answers.
+                if self._disarm_wanted() and self.link.link_up:
+                    self.log.warning("output stop: disarm tried again", reason=reason)
+                    await self.disarm()
+                return
+            self._stopped = True
+            self.log.warning("output stopping: neutral, then disarm", reason=reason)
+            try:
+                # Back to back: every frame is out before the first suspension point (UDP and
+                # memory sends never suspend), and repeats only guard against a lost datagram.
+                for _ in range(self.config.stop_neutral_frames):
+                    await self.writer.neutral()
+                    self.neutral_frames += 1
+            except ConnectionError:
+                self._failed("transport closed before neutral could be sent")
+                return
+            if self._disarm_wanted():
+                await self.disarm()
+
+    def _disarm_wanted(self) -> bool:
+        return self.config.disarm_on_stop and not self._disarmed
+
+    def _failed(self, event: str, **fields: Any) -> None:
+        """Log a stop that did not get through: an error, unless the link is known lost."""
+        if self.link.link_up:
+            self.log.error(event, **fields)
+        else:
+            # Expected: the HEARTBEAT stopped, so nothing arrives and no ACK comes. The link's
+            # own "autopilot heartbeat lost" is the error; ArduSub's failsafes act there.
+            self.log.warning(event, reason="autopilot link lost", **fields)
 
     @property
     def disarmed(self) -> bool:
@@ -454,4 +496,4 @@ class OutputStage:
                 await self.link.disarm(force=True, confirm=False, timeout_s=0.2, retries=1)
             self._disarmed = True
         except (CommandRejectedError, CommandTimeoutError, ConnectionError) as exc:
-            self.log.error("disarm on stop failed", error=str(exc))
+            self._failed("disarm on stop failed", error=str(exc))

@@ -235,7 +235,7 @@ async def test_safe_stop_latches_neutral_until_drive_is_set_again() -> None:
         assert len(disarms(rig)) == 2  # the second stop disarms again
 
 
-async def test_exit_while_off_after_a_failed_safe_stop_tries_the_stop_again() -> None:
+async def test_exit_while_off_after_a_failed_safe_stop_tries_only_the_disarm_again() -> None:
     fake = DenyingArduSub()
     fake.deny_forced = True
     async with fake_rig(fake=fake) as rig:
@@ -248,8 +248,8 @@ async def test_exit_while_off_after_a_failed_safe_stop_tries_the_stop_again() ->
         mark = len(sent_overrides(rig))
         stage.request_stop()
         await run_until(rig.clock, task.done)
-        frames = rig.link.config.output.stop_neutral_frames
-        assert sent_overrides(rig)[mark:] == [NEUTRAL18] * frames
+        # The channels stay released (the stop's neutral frames left before the release).
+        assert sent_overrides(rig)[mark:] == []
         assert len(disarms(rig)) == 4  # plain + forced, twice
 
 

@@ -183,16 +183,22 @@ async def test_a_disarm_refused_even_forced_is_logged_and_retried_at_the_exit() 
         with capture_logs() as logs:
             done = asyncio.create_task(stage.safe_stop())
             await run_until(rig.clock, done.done)
-            # Not disarmed: the run loop's own exit tries the whole sequence again.
+            mark = len(rig.fake.overrides)
+            # Not disarmed, the link is up: the run loop's own exit tries the disarm again,
+            # but it is the same stop (no second "stopping" line, no second neutral burst).
             task.cancel()
             await run_until(rig.clock, task.done)
         assert rig.fake.armed
         assert [p[1] for _, p in disarms(rig)] == [0.0, 21196.0] * 2
+        assert len(rig.fake.overrides) == mark
         failed = events(logs, "disarm on stop failed")
         assert len(failed) == 2 and all(e["log_level"] == "error" for e in failed)
         assert "DENIED" in failed[0]["error"] and "disarm" in failed[0]["error"]
+        assert all("reason" not in e for e in failed)  # on a live link: a real failure
         reasons = [e["reason"] for e in events(logs, "output stopping: neutral, then disarm")]
-        assert reasons == ["safe_stop() called", "cancelled"]
+        assert reasons == ["safe_stop() called"]
+        (again,) = events(logs, "output stop: disarm tried again")
+        assert again["reason"] == "cancelled" and again["log_level"] == "warning"
 
 
 async def test_an_unanswered_disarm_is_sent_twice_0_2_s_apart_then_logged() -> None:
@@ -221,10 +227,11 @@ async def test_the_stop_does_not_wait_for_the_disarmed_heartbeat() -> None:
         done, took = await timed_safe_stop(rig, stage)
         assert took <= 0.02
         assert not rig.fake.armed and done.exception() is None
-        # safe_stop() disarmed: the run loop's exit sends neutral again but no second disarm.
+        # safe_stop() disarmed: the run loop's exit adds no frame and no second disarm.
+        mark = len(rig.fake.overrides)
         task.cancel()
         await run_until(rig.clock, task.done)
-        assert len(disarms(rig)) == 1
+        assert len(disarms(rig)) == 1 and len(rig.fake.overrides) == mark
 
 
 class ClosedNeutralWriter(RcOverrideWriter):
