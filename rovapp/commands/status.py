@@ -21,8 +21,8 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         help="show the running service's mode, behaviours, mission and sensor health",
         description="Ask the running rovapp service over its unix socket (in its runtime "
         "directory, owner-only: run as the service user or with sudo) for mode, armed state, "
-        "active behaviours and activations, mission progress and each sensor's health. "
-        "Exit 1 if no service answers.",
+        "active behaviours and activations, mission progress, each sensor's health and the "
+        "rovapp version the service runs. Exit 1 if no service answers.",
     )
     add_socket_arguments(parser, timeout_s=3.0, why="")
     parser.set_defaults(handler=run)

@@ -17,10 +17,12 @@ them around :meth:`rovapp.app.App.run`:
 from __future__ import annotations
 
 import asyncio
+import os
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
+from rovapp import __version__
 from rovapp.app import App, Service, StartupTimeoutError
 from rovapp.bus import Bus, Topic
 from rovapp.clock import Clock, next_tick
@@ -197,6 +199,8 @@ async def run_with_ops(app: App, stop: asyncio.Event, ops: Ops) -> int:
     notifier = ops.notifier
     limit = app.config.root.app.shutdown.logs_s
     timeout_s = app.config.root.app.ready_timeout_s
+    # The journal says which code runs (an upgrade's restart shows the new version here).
+    log.info("service starting", version=__version__, pid=os.getpid())
     notifier.status("starting")
     status = next((s for s in ops.services if isinstance(s, StatusServer)), None)
     tasks: list[asyncio.Task[None]] = []

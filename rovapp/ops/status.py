@@ -9,7 +9,8 @@ runtime directory with mode 0600, so only the service user (and root) may ask.
 
 Everything in the answer comes from bus topics — vehicle status, sensor health records, the
 arbiter's debug record and the mission topic when there is one — plus the bus's own per-topic
-statistics, so the server needs no reference to any other component.
+statistics, so the server needs no reference to any other component — and the process's own
+pid and rovapp version (``rovapp_version``: what an upgrade check compares).
 """
 
 from __future__ import annotations
@@ -25,6 +26,7 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
+from rovapp import __version__
 from rovapp.bus import Bus, Topic
 from rovapp.clock import Clock
 from rovapp.lifecycle.states import CommandService
@@ -103,6 +105,8 @@ def status_snapshot(
         sensors[name] = entry
     return {
         "version": PROTOCOL_VERSION,
+        # the version this process runs: after an upgrade, the new one only once restarted
+        "rovapp_version": __version__,
         "time": now,
         "pid": os.getpid(),
         "lifecycle": to_jsonable(dict(lifecycle)) if lifecycle else None,
@@ -195,6 +199,7 @@ def format_status(data: Mapping[str, Any]) -> str:
             + (f"  errors: {errors}" if errors else "")
             + (f"  ({s['detail']})" if s.get("detail") else "")
         )
+    lines.append(f"service: rovapp {data.get('rovapp_version') or '?'}, pid {data.get('pid', '?')}")
     return "\n".join(lines) + "\n"
 
 
