@@ -155,6 +155,34 @@ def test_command_handler_prints_recorded_commands(
     assert "nothing to do: already installed" in capsys.readouterr().out
 
 
+def test_the_last_line_says_what_happened_and_a_dry_run_never_says_done(
+    source: Path, root: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """Issue 20: ``--dry-run`` ended with "done" although nothing had been changed."""
+    args = argparse.Namespace(
+        source=source,
+        wheel=None,
+        root=root,
+        dry_run=True,
+        restart=True,
+        python="python3",
+        wheelhouse=None,
+        force=False,
+    )
+    before = _snapshot(root)
+    assert install_service.run(args) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[-1] == "dry run: nothing was changed" and _snapshot(root) == before
+    assert not [line for line in lines if line.strip() in ("done", "installed")]
+    args.dry_run = False
+    assert install_service.run(args) == 0
+    version = InstallSource.from_checkout(source).version
+    assert capsys.readouterr().out.splitlines()[-1] == f"installed rovapp {version}"
+    args.dry_run = True  # installed already: the dry run has nothing to plan either
+    assert install_service.run(args) == 0
+    assert capsys.readouterr().out.splitlines()[-1] == "nothing to do: already installed"
+
+
 @pytest.mark.parametrize("where", ["shipped", "installed"])
 def test_a_config_that_starts_immediately_is_refused_before_anything_changes(
     source: Path, root: Path, where: str

@@ -223,3 +223,42 @@ async def test_a_late_component_is_waited_for_ready_1_says_so_and_start_waits(
     assert still and still[0]["not_ready"] == ["ping: not ready, no health report"]
     assert not [e for e in logs if e["event"] in ("failed", "control_loop_stalled")]
     sock.close()
+
+
+async def test_no_control_loop_stalled_while_the_service_starts(tmp_path: Path) -> None:
+    """Issue 20: ~2.5 s after every start the journal said ``control_loop_stalled`` (error):
+    the watchdog ticked while the model loaded, before anything could beat. Nothing is missed
+    before the first beat; systemd watches only after READY=1 anyway."""
+    sock = NotifySocket(tmp_path / "n.sock")
+    clock = VirtualClock()
+    bus = Bus(clock)
+    data = {"ops": {"status": {"enabled": False}, "console": {"enabled": False}}}
+    config = parse_config(data, "t.toml", registry=PluginRegistry())
+    notifier = Notifier.from_environ({"NOTIFY_SOCKET": sock.address, "WATCHDOG_USEC": "1000000"})
+    ops = build_ops(config.root.ops, bus, clock, notifier=notifier)
+
+    class SlowToLoad(FakeControlLoop):
+        async def prepare(self) -> None:
+            await clock.sleep(3.0)  # the model files load before anything beats
+
+    control = SlowToLoad(clock, ops.watchdog, period=0.05)
+    sensor = FakeSensor("ping", bus, clock, Topics.PING1D, lambda t: RangeReading(t, 1.0, 1.0))
+    parts = AppParts(sensors=[sensor], output=FakeOutput(bus, clock), control=[control])
+    parts.heartbeat = ops.watchdog
+    app = App(config, parts, bus, clock)
+    stop = asyncio.Event()
+    with structlog.testing.capture_logs() as logs:
+        task = asyncio.create_task(run_with_ops(app, stop, ops), name="test.service")
+        await clock.advance(2.9)  # five watchdog intervals (0.5 s) without a beat
+        assert ops.watchdog.beats == 0 and not app.ready.is_set()
+        assert ops.watchdog.missed == 0
+        await clock.advance(1.1)
+        assert app.ready.is_set() and ops.watchdog.pings >= 1
+        stop.set()
+        await clock.advance(0.0)
+        assert await task == 0
+    kinds = _kinds(sock.receive())
+    assert kinds.index("READY") < kinds.index("WATCHDOG")  # no ping before READY=1 either
+    assert [e for e in logs if e["event"] == "control_loop_stalled"] == []
+    assert [e for e in logs if e["log_level"] == "error"] == []
+    sock.close()

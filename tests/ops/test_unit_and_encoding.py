@@ -101,3 +101,19 @@ def test_docs_ops_config_spells_out_every_default() -> None:
     assert written == OpsConfig()
     for section, values in OpsConfig().model_dump().items():
         assert set(data["ops"][section]) == set(values), section
+
+
+def test_the_docs_read_the_recordings_with_sudo() -> None:
+    """The recorder creates its directory under the unit's ``UMask=0077``, so it is 0700 and
+    the service user's: a command that reads it without sudo fails (issue 20's runbook)."""
+    assert _unit()["Service"]["UMask"] == "0077"
+    reading = []
+    for doc in [*sorted((REPO / "docs").glob("*.md")), REPO / "README.md"]:
+        block = False
+        for number, line in enumerate(doc.read_text(encoding="utf-8").splitlines(), 1):
+            if line.startswith("```"):
+                block = not block
+            elif block and "/var/lib/rovapp/recordings" in line and not line.startswith("#"):
+                reading.append((f"{doc.name}:{number}", line))
+    assert reading  # the runbook shows how to list and copy them
+    assert [(where, line) for where, line in reading if "sudo " not in line] == []
