@@ -2,15 +2,13 @@
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any, Final
+from typing import Any, Final
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from rovapp.sim.autopilot.constants import MODE_NAMES, POSITION_MODES, Mode
+from rovapp.sim.autopilot.host import CommandHost
 from rovapp.sim.autopilot.telemetry import autopilot_version, build
-
-if TYPE_CHECKING:
-    from rovapp.sim.autopilot.emulator import ArduSubEmulator
 
 __all__ = ["CommandHandler"]
 
@@ -26,10 +24,10 @@ class CommandHandler:
     """Everything the emulator receives besides pilot input and heartbeats.
 
     Args:
-        ap: the emulator whose state the commands change.
+        ap: the autopilot whose state the commands change (the emulator).
     """
 
-    def __init__(self, ap: ArduSubEmulator) -> None:
+    def __init__(self, ap: CommandHost) -> None:
         self._ap = ap
 
     def _for_us(self, msg: Any, *, component: bool = True) -> bool:
