@@ -135,19 +135,24 @@ def test_not_a_checkout_is_a_usage_error(tmp_path: Path) -> None:
         InstallSource.from_checkout(tmp_path)
 
 
-def test_command_handler_prints_recorded_commands(
-    source: Path, root: Path, capsys: pytest.CaptureFixture[str]
-) -> None:
-    args = argparse.Namespace(
+def _handler_args(source: Path, root: Path, *, dry_run: bool) -> argparse.Namespace:
+    """``rovapp install-service --source SOURCE --root ROOT [--dry-run]``, parsed."""
+    return argparse.Namespace(
         source=source,
         wheel=None,
         root=root,
-        dry_run=False,
+        dry_run=dry_run,
         restart=True,
         python="python3",
         wheelhouse=None,
         force=False,
     )
+
+
+def test_command_handler_prints_recorded_commands(
+    source: Path, root: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    args = _handler_args(source, root, dry_run=False)
     assert install_service.run(args) == 0
     out = capsys.readouterr().out
     assert "commands recorded (not run):" in out and "systemctl enable rovapp.service" in out
@@ -159,16 +164,7 @@ def test_the_last_line_says_what_happened_and_a_dry_run_never_says_done(
     source: Path, root: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     """Issue 20: ``--dry-run`` ended with "done" although nothing had been changed."""
-    args = argparse.Namespace(
-        source=source,
-        wheel=None,
-        root=root,
-        dry_run=True,
-        restart=True,
-        python="python3",
-        wheelhouse=None,
-        force=False,
-    )
+    args = _handler_args(source, root, dry_run=True)
     before = _snapshot(root)
     assert install_service.run(args) == 0
     lines = capsys.readouterr().out.splitlines()
