@@ -396,15 +396,16 @@ fi
 
 # -- check 4: offline upgrade, same-version reinstall ---------------------------------------------
 ensure_up "checks 4-5"
-# the version the running process reports: the console's BlueOS metadata (rovapp.__version__)
+# the version the running process reports: its status answer (rovapp_version, the process's
+# rovapp.__version__), asked as root over the status socket like an operator's `rovapp status`
 reported_version() {
-  in_ct python3 -c '
-import json, urllib.request
+  in_ct sh -c 'rovapp status --json 2>&1 || true' | python3 -c '
+import json, sys
+text = sys.stdin.read()
 try:
-    with urllib.request.urlopen("http://127.0.0.1:8089/register_service", timeout=3) as r:
-        print(json.load(r).get("version", "-"))
-except OSError as exc:
-    print(f"- ({exc})")'
+    print(json.loads(text).get("rovapp_version", "-"))
+except ValueError:
+    print("- (" + " ".join(text.split())[:200] + ")")'
 }
 installer() {   # installer WHEELHOUSE WHEEL [ARGS...]: the installed CLI, offline
   local house=$1 whl=$2; shift 2
@@ -421,7 +422,7 @@ ok=PASS
 [ "$rc" = 0 ] && [ "$v_after" = "$v_new" ] && [ "$up_ok" = 0 ] || ok=FAIL
 upgraded=$ok
 record "4a offline upgrade runs the new version" "$ok" \
-  "installer exit $rc: $(grep -E '^(run |done|nothing|rovapp: error)' "$out/upgrade.txt" | tr '\n' ';' | cut -c1-400)" \
+  "installer exit $rc: $(grep -E '^(run |installed rovapp|nothing|rovapp: error)' "$out/upgrade.txt" | tr '\n' ';' | cut -c1-400)" \
   "service reports $v_before before, $v_after after (want $v_new); after the upgrade: $waited; $out/upgrade.txt"
 
 same_whl=$(cd "$rootfs/wheelhouse-same" && ls rovapp-*.whl)
@@ -430,7 +431,7 @@ rc=0; installer /wheelhouse-same "$same_whl" >"$out/same-version.txt" 2>&1 || rc
 wait_up "$ready_s" "$out/samples-4.txt" >/dev/null || true
 marker=$(in_ct sh -c 'ls /opt/rovapp/venv/lib/python3*/site-packages/rovapp/_boot_test_marker.py 2>/dev/null' || true)
 code=$([ -n "$marker" ] && echo "the new code is installed" || echo "the OLD code is still installed")
-summary="exit $rc: $(grep -E '^(run |create |replace |done|nothing|note|rovapp: error)' "$out/same-version.txt" | tr '\n' ';' | cut -c1-400)"
+summary="exit $rc: $(grep -E '^(run |create |replace |installed rovapp|nothing|note|rovapp: error)' "$out/same-version.txt" | tr '\n' ';' | cut -c1-400)"
 refusal=$(grep '^rovapp: error:' "$out/same-version.txt" | grep -v 'failed with exit status' || true)
 if [ "$upgraded" != PASS ]; then
   ok=FAIL; how="not judged: the upgrade path itself failed (4a); exit $rc ($code)"
