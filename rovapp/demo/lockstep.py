@@ -27,6 +27,7 @@ from rovapp.config import LoadedConfig
 from rovapp.demo.metrics import summarise
 from rovapp.demo.trace import Trace, TraceSampler
 from rovapp.errors import UsageError
+from rovapp.sensors.base import JITTER_SEED_SERVICE
 from rovapp.sensors.links import LINK_OPENER_SERVICE, datagram_opener
 from rovapp.sim.config import SimConfig, StartPose
 from rovapp.sim.runner import SimRunner
@@ -347,7 +348,11 @@ async def _run(
     if runner.ping1d_forward is not None and ep.ping1d_forward_port is not None:
         forward = _uri("udp", ep.bind_address, ep.ping1d_forward_port)
         ends[forward] = lambda: runner.memory_link("ping1d_forward")
-    shared: dict[str, object] = {**(services or {}), LINK_OPENER_SERVICE: datagram_opener(ends)}
+    shared: dict[str, object] = {
+        JITTER_SEED_SERVICE: root.sim.seed,
+        **(services or {}),
+        LINK_OPENER_SERVICE: datagram_opener(ends),
+    }
     if sitl is None:
         shared["vehicle.transport"] = runner.memory_link("mavlink")
     selector = _SELECTORS.get(asyncio.get_running_loop())

@@ -22,7 +22,12 @@ from rovapp.plugins import PluginContext
 from rovapp.sensors.health import Backoff, HealthTracker, ReconnectConfig
 from rovapp.sensors.links import LinkClosedError
 
-__all__ = ["DeviceLostError", "SupervisedConfig", "SupervisedDriver"]
+__all__ = ["JITTER_SEED_SERVICE", "DeviceLostError", "SupervisedConfig", "SupervisedDriver"]
+
+#: ``ctx.services`` key of a seed for the reconnect jitter. Lockstep runs set it from the run's
+#: seed: an unseeded jitter put a reconnect at a different virtual instant in each run, and a
+#: seeded run must be the same bit for bit. Unset on the vehicle, where each driver draws its own.
+JITTER_SEED_SERVICE = "sensors.jitter_seed"
 
 R = TypeVar("R")
 M = TypeVar("M")
@@ -47,7 +52,8 @@ class SupervisedDriver(Generic[R]):
     Args:
         ctx: the plugin context (bus, clock, log, services).
         config: the driver's config (its backoff policy and health record period).
-        rng: jitter source of the backoff (seed in tests).
+        rng: jitter source of the backoff (seed in tests); by default seeded from
+            ``ctx.services[JITTER_SEED_SERVICE]`` and the instance's name where that is set.
     """
 
     def __init__(
@@ -62,6 +68,9 @@ class SupervisedDriver(Generic[R]):
         self._bus = ctx.bus
         self._clock = ctx.clock
         self._log: Any = ctx.log
+        seed = ctx.services.get(JITTER_SEED_SERVICE)
+        if rng is None and seed is not None:
+            rng = random.Random(f"{seed}:{ctx.name}")  # str seeds: the same in every process
         self._backoff = Backoff(config.reconnect, rng)
         self._health = HealthTracker(ctx.name, ctx.bus, ctx.clock, period_s=config.health_period_s)
         self._ready: asyncio.Event | None = None

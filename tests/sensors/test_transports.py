@@ -3,16 +3,21 @@ from __future__ import annotations
 import asyncio
 import random
 import socket
+from typing import Any
 
 import pytest
 
+from rovapp.bus import Bus
+from rovapp.clock import VirtualClock
 from rovapp.config import parse_config
 from rovapp.messages import SensorState, Topics
-from rovapp.plugins import PluginKind, PluginRegistry
+from rovapp.plugins import PluginContext, PluginKind, PluginRegistry
+from rovapp.sensors.base import JITTER_SEED_SERVICE
 from rovapp.sensors.health import Backoff, HealthTracker, ReconnectConfig
 from rovapp.sensors.links import LinkClosedError, UdpLink, open_link
+from rovapp.sensors.ping1d import Ping1DConfig, Ping1DDriver
 from rovapp.sensors.uri import ConnectSpec, parse_connect_uri
-from tests.sensors.helpers import context
+from tests.sensors.helpers import advance, context, running
 
 
 @pytest.mark.parametrize(
@@ -150,3 +155,28 @@ def test_config_snippet_spells_out_every_effective_key() -> None:
     effective = parse_config(data, str(snippet)).effective()
     written = keys(data)
     assert {k for k in keys(effective) if k.startswith("sensors.")} <= written
+
+
+async def _reopen_times(services: dict[str, object], name: str = "ping1d") -> list[float]:
+    """When a Ping1D driver whose device cannot be opened tries again, over 20 s."""
+    clock = VirtualClock()
+    times: list[float] = []
+
+    async def refuse(uri: str) -> Any:
+        times.append(clock.now())
+        raise OSError(f"{uri}: no such device")
+
+    ctx = PluginContext(name, Bus(clock), clock, services=services)
+    driver = Ping1DDriver(Ping1DConfig(connect="udp:127.0.0.1:9090"), ctx, opener=refuse)
+    async with running(driver):
+        await advance(clock, 20.0, step=0.05)
+    return times
+
+
+async def test_a_seeded_run_reconnects_at_the_same_instants() -> None:
+    """Lockstep runs seed the reconnect jitter (JITTER_SEED_SERVICE): runs are bit-equal."""
+    first = await _reopen_times({JITTER_SEED_SERVICE: 7})
+    assert len(first) >= 4  # it really backed off and retried
+    assert await _reopen_times({JITTER_SEED_SERVICE: 7}) == first
+    assert await _reopen_times({JITTER_SEED_SERVICE: 8}) != first  # the seed is used
+    assert await _reopen_times({JITTER_SEED_SERVICE: 7}, "other") != first  # per instance
