@@ -9,52 +9,27 @@ and depth RMSE < 0.05 m after settling, corner recall >= 0.95.
 from __future__ import annotations
 
 import json
-import multiprocessing
-import os
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
 
 import pytest
 
 from rovapp.cli import main
-from rovapp.config import parse_config
-from rovapp.demo import variants
-from rovapp.demo.lockstep import run_in_lockstep_loop, run_lockstep
-
-SEEDS = range(10)
-
-
-def _loaded(data: dict[str, Any], seed: int, direction: str) -> Any:
-    overrides = variants.start_overrides(seed, data) | variants.direction_overrides(direction, data)
-    return parse_config(variants.apply(data, overrides), "config.toml")
-
-
-def _mission(data: dict[str, Any], seed: int, direction: str) -> tuple[int, dict[str, Any], bool]:
-    """One full mission in a worker process: (seed, summary, neutral and disarmed at the end)."""
-    result = run_in_lockstep_loop(
-        run_lockstep(_loaded(data, seed, direction), max_sim_s=1800.0, step_s=1.0)
-    )
-    safe = not result.runner.autopilot.armed and set(result.runner.sim.motor_pwm) == {1500.0}
-    summary = {k: v for k, v in result.summary.items() if k != "start_pose"}
-    return seed, {**summary, "exit_status": result.exit_status}, safe
+from tests.demo.background_missions import BACKGROUND
 
 
 @pytest.mark.slow
-@pytest.mark.timeout(1200)
+@pytest.mark.background_missions
+@pytest.mark.timeout(1800)
 @pytest.mark.parametrize("direction", ["1-2-3-4", "4-3-2-1"])
 def test_missions_from_ten_random_starts(shipped_config: dict[str, Any], direction: str) -> None:
     # Per run: every circuit, no collision, the RMSE targets, neutral and disarmed at the end.
     # Corner recall is judged over the ten runs together (16 corners a run, 160 in all). The
-    # runs are independent and deterministic for their seed: one worker process per core
-    # (spawned: a fresh interpreter, no event loop or thread of pytest's inherited).
+    # runs started when the test was collected (tests/demo/background_missions.py): this test
+    # runs last and waits for them.
     detected = missed = 0
     failures = []
-    workers = max(1, min(len(SEEDS), os.cpu_count() or 1))
-    spawn = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(workers, mp_context=spawn) as pool:
-        runs = [pool.submit(_mission, shipped_config, seed, direction) for seed in SEEDS]
-        results = [run.result() for run in runs]
+    results = BACKGROUND.results(shipped_config, direction)
     for seed, s, safe in results:
         detected += s["corners"]["detected"]
         missed += s["corners"]["missed"]
