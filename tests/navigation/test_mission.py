@@ -28,13 +28,14 @@ DT = 0.05
 class Rig:
     """A mission on a virtual clock with an ideal vehicle: it is wherever the test says."""
 
-    def __init__(self, config: MissionConfig) -> None:
-        self.clock = VirtualClock()
+    def __init__(self, config: MissionConfig, *, dt: float = DT, start: float = 0.0) -> None:
+        self.dt = dt  # a power of two makes every step time exact (boundary tests)
+        self.clock = VirtualClock(start)
         self.bus = Bus(self.clock)
         self.mission = Mission(config, self.bus)
-        self.heading = 90.0
+        self.heading: float | None = 90.0
         self.range: float | None = 0.65
-        self.depth = 0.4
+        self.depth: float | None = 0.4
         self.contour: tuple[int, float] | None = None
         self.ranges: tuple[float, ...] | None = None
         self.follow_target = True  # the heading jumps to any explicit heading target
@@ -45,8 +46,10 @@ class Rig:
         end = self.clock.now() + seconds
         while self.clock.now() < end - 1e-9:
             now = self.clock.now()
-            self.bus.publish(Topics.HEADING, HeadingReading(now, self.heading % 360.0, "t"))
-            self.bus.publish(Topics.DEPTH, DepthReading(now, self.depth, 0.0, 20.0, "t"))
+            if self.heading is not None:  # None: the compass is silent
+                self.bus.publish(Topics.HEADING, HeadingReading(now, self.heading % 360.0, "t"))
+            if self.depth is not None:
+                self.bus.publish(Topics.DEPTH, DepthReading(now, self.depth, 0.0, 20.0, "t"))
             if self.range is not None:
                 self.bus.publish(Topics.PING1D, RangeReading(now, self.range, 1.0))
             if self.contour is not None:
@@ -61,7 +64,7 @@ class Rig:
                 self.heading = target
             if until is not None and until(self.mission):
                 return
-            await self.clock.advance(DT)
+            await self.clock.advance(self.dt)
 
     async def corner(self) -> None:
         """Follow until the corner is taken and the next wall re-acquired."""
