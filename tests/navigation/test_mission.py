@@ -250,16 +250,25 @@ async def test_a_timeout_aborts_surfaces_and_disarms() -> None:
     [
         ("1-2-3-4", {90.0: 1, 180.0: 2, 270.0: 3, 0.0: 4, 85.0: 1}),
         ("4-3-2-1", {270.0: 1, 180.0: 4, 90.0: 3, 0.0: 2, 275.0: 1}),
+        # Half a degree either side of the halfway headings between two walls.
+        ("1-2-3-4", {134.5: 1, 135.5: 2, 224.5: 2, 225.5: 3}),
+        ("4-3-2-1", {224.5: 4, 225.5: 1, 314.5: 1, 315.5: 2}),
     ],
 )
 def test_wall_numbers_follow_the_direction(direction: str, headings: dict) -> None:
     mission = Mission(MissionConfig(direction=direction), Bus(VirtualClock()))
     for heading, wall in headings.items():
-        assert mission._wall_for_heading(heading) == wall
+        assert mission._wall_for_heading(heading) == wall, heading
     expected_side = WallSide.PORT if direction == "1-2-3-4" else WallSide.STARBOARD
     assert mission.wall_side is expected_side
     nxt = [mission._next_wall(w) for w in (1, 2, 3, 4)]
     assert nxt == ([2, 3, 4, 1] if direction == "1-2-3-4" else [4, 1, 2, 3])
+
+
+def test_wall_numbers_turn_with_tank_north() -> None:
+    mission = Mission(MissionConfig(tank_north_deg=30.0), Bus(VirtualClock()))
+    walls = {120.0: 1, 210.0: 2, 300.0: 3, 30.0: 4, 164.5: 1, 165.5: 2}
+    assert {h: mission._wall_for_heading(h) for h in walls} == walls
 
 
 def test_mission_config_validation() -> None:

@@ -35,9 +35,11 @@ async def test_the_scan_leads_the_heading_towards_the_open_side(
     rig = Rig(MissionConfig(direction=direction, scan_yaw_rate_deg_s=rate))
     rig.follow_target = False
     rig.heading = heading
+    rig.ranges = corner_ranges(0.8, 0.2)  # a wall close ahead: no reason to back off here
     await rig.run(DT)
     assert rig.mission.phase is Phase.SCAN
     assert rig.mission.heading_target_deg == pytest.approx(target)
+    assert rig.mission.surge_command == 0.0
 
 
 def _ping(rig: Rig, distance: float, confidence: float = 1.0) -> None:
@@ -146,18 +148,22 @@ def _learned(offset: float, sample: float, steps: int) -> float:
 
 
 @pytest.mark.parametrize(
-    ("approach_heading", "follow_heading"),
+    ("direction", "approach_heading", "follow_heading"),
     [
-        (90.0, 95.0),  # a slow average towards the 5° seen along the wall
-        (90.0, 104.875),  # just within 15° of what was learned: still a compass bias
-        (90.0, 105.0),  # 15° off: the vehicle is turning, not a bias; nothing learned
-        (100.0, 104.0),  # from a 10° offset learned on approach
+        ("1-2-3-4", 90.0, 95.0),  # a slow average towards the 5° seen along the wall
+        ("1-2-3-4", 90.0, 85.0),  # the other sign
+        ("1-2-3-4", 90.0, 104.875),  # just within 15° of what was learned: still a bias
+        ("1-2-3-4", 90.0, 105.0),  # 15° off: the vehicle is turning, not a bias; nothing learned
+        ("1-2-3-4", 100.0, 104.0),  # from a 10° offset learned on approach
+        ("4-3-2-1", 270.0, 275.0),  # starboard: along wall 1 at 270°, then to wall 4 at 180°
+        ("4-3-2-1", 270.0, 265.0),
     ],
 )
 async def test_the_offset_is_learned_slowly_along_a_wall_and_not_from_a_turn_away(
-    approach_heading: float, follow_heading: float
+    direction: str, approach_heading: float, follow_heading: float
 ) -> None:
-    rig = Rig(fast())
+    nominal = 90.0 if direction == "1-2-3-4" else 270.0  # wall 1's heading by the geometry
+    rig = Rig(fast(direction=direction))
     rig.heading = approach_heading
     rig.contour = (0, 0.1)
     await rig.run(5.0, lambda m: m.phase is Phase.FOLLOW)
@@ -172,9 +178,9 @@ async def test_the_offset_is_learned_slowly_along_a_wall_and_not_from_a_turn_awa
     rig.contour = (0, 0.1)
     await rig.run(20.0, lambda m: m.phase is Phase.REACQUIRE)
     # Each FOLLOW cycle but the one that entered it learns; the cycle that turned learns too.
-    offset = _learned(approach_heading - 90.0, follow_heading - 90.0, follow_steps)
-    assert rig.heading == pytest.approx(180.0 + offset, abs=1e-6)
-    assert (offset != approach_heading - 90.0) is (follow_heading != 105.0)
+    offset = _learned(approach_heading - nominal, follow_heading - nominal, follow_steps)
+    assert rig.heading == pytest.approx(180.0 + offset, abs=1e-6)  # wall 2 (port), 4 (stbd)
+    assert (offset != approach_heading - nominal) is (follow_heading != 105.0)
 
 
 async def test_a_depth_change_keeps_the_learned_offset() -> None:
