@@ -1,0 +1,257 @@
+"""The lifecycle's operator commands without the simulator (room ``lifecycle``).
+
+A :class:`LifecycleController` on the fake autopilot (bytes over an in-memory link, virtual
+time), the real output stage and mission, no safety supervisor: what each command leaves
+behind that an operator or the vehicle notices — the state and its reason, the output
+stage's mode, who holds the mission, the autopilot's arming, the snapshot ``rovapp status``
+prints. Fast where the lockstep runs take seconds: these are the room's cheap kills.
+"""
+
+from __future__ import annotations
+
+import asyncio
+from collections.abc import AsyncIterator
+from contextlib import asynccontextmanager
+from dataclasses import dataclass
+
+from rovapp.lifecycle.config import TakeoverConfig
+from rovapp.lifecycle.controller import LifecycleController
+from rovapp.messages import DepthReading, HeadingReading, RangeReading, SonarScan, Topics
+from rovapp.mission import Mission, MissionConfig
+from rovapp.testing import advance_until
+from rovapp.vehicle.output import OutputMode, OutputStage, driven_channels
+from tests.vehicle.conftest import Rig, fake_rig
+
+
+class Control:
+    """The control loop's part the lifecycle calls: the mission, restart, reset."""
+
+    def __init__(self, mission: Mission) -> None:
+        self.mission = mission
+        self.restarts = 0
+        self.resets = 0
+
+    def restart(self) -> None:
+        self.restarts += 1
+        self.mission.restart()
+
+    def reset_behaviours(self) -> None:
+        self.resets += 1
+
+
+@dataclass
+class Service:
+    rig: Rig
+    output: OutputStage
+    ctl: LifecycleController
+    control: Control
+
+    @property
+    def mission(self) -> Mission:
+        return self.control.mission
+
+    def sensors(self) -> None:
+        """Fresh readings of every sensor START checks (no supervisor: topic ages)."""
+        bus, now = self.rig.bus, self.rig.clock.now()
+        bus.publish(Topics.PING1D, RangeReading(now, 1.0, 1.0))
+        bus.publish(Topics.SONAR, SonarScan(now, (180.0,), (1.0,), (1.0,), "t"))
+        bus.publish(Topics.HEADING, HeadingReading(now, 90.0, "t"))
+        bus.publish(Topics.DEPTH, DepthReading(now, 1.0, 0.0, 20.0, "t"))
+
+    async def submit(self, command: str):
+        task = asyncio.create_task(self.ctl.submit(command, "test"))
+        await advance_until(self.rig.clock, task.done)
+        return task.result()
+
+
+@asynccontextmanager
+async def service(abort: str = "surface") -> AsyncIterator[Service]:
+    async with fake_rig() as rig:
+        await advance_until(rig.clock, lambda: rig.link.link_up)
+        cfg = rig.link.config.output
+        output = OutputStage(rig.link, rig.bus, rig.clock, cfg, mode=OutputMode.OFF)
+        rig.tasks.append(asyncio.create_task(output.run(), name="test.output"))
+        control = Control(Mission(MissionConfig(), rig.bus))
+        ctl = LifecycleController(
+            rig.bus,
+            rig.clock,
+            link=rig.link,
+            output=output,
+            control=control,
+            supervisor=None,
+            start="operator",
+            abort=abort,  # type: ignore[arg-type]
+            flight_mode=None,
+            takeover=TakeoverConfig(),
+            channels=driven_channels(cfg),
+        )
+        yield Service(rig, output, ctl, control)
+
+
+async def test_start_pause_resume_hold_and_release_the_mission_as_the_operator() -> None:
+    async with service() as s:
+        assert s.mission.holders == frozenset({"operator"})  # nothing runs before START
+        s.sensors()
+        answer = await s.submit("start")
+        assert answer.accepted and answer.state == "running", answer.reasons
+        assert s.rig.fake.armed and s.output.mode is OutputMode.DRIVE
+        assert not s.mission.held and s.control.restarts == 1
+        assert (s.ctl.state.value, s.ctl.reason) == ("running", "START by test")
+
+        answer = await s.submit("pause")
+        assert answer.accepted and answer.state == "paused"
+        assert s.output.mode is OutputMode.NEUTRAL and s.rig.fake.armed
+        assert s.mission.holders == frozenset({"operator"})
+        snap = s.ctl.snapshot()
+        assert (snap["state"], snap["reason"]) == ("paused", "PAUSE by test")
+        assert snap["allowed"] == ["abort", "pilot", "resume", "stop"]
+        assert snap["engaged"] is True and snap["output"] == "neutral"
+
+        answer = await s.submit("resume")
+        assert answer.accepted and answer.state == "running"
+        assert s.output.mode is OutputMode.DRIVE and not s.mission.held
+        assert (s.ctl.state.value, s.ctl.reason) == ("running", "RESUME by test")
+        assert s.control.resets == 0  # only a RESUME after the pilot resets the behaviours
+
+
+async def test_resume_after_the_pilot_checks_like_start_and_takes_the_vehicle_back() -> None:
+    async with service() as s:
+        s.sensors()
+        assert (await s.submit("start")).accepted
+        assert (await s.submit("pilot")).accepted
+        assert s.ctl.state.value == "pilot" and s.output.mode is OutputMode.OFF
+        assert s.ctl.pilot == "operator (test)" and s.mission.holders == frozenset({"operator"})
+        s.sensors()
+        await s.rig.clock.advance(3.0)  # the sensors' readings are now 3 s old
+        answer = await s.submit("resume")
+        assert not answer.accepted and answer.state == "pilot"
+        assert answer.reasons == (
+            "sensor sensors.ping1d: stale (last reading 3.0 s ago)",
+            "sensor sensors.sonar: stale (last reading 3.0 s ago)",
+            "sensor sensors.heading: stale (last reading 3.0 s ago)",
+            "sensor sensors.depth: stale (last reading 3.0 s ago)",
+        )
+        assert s.output.mode is OutputMode.OFF and s.mission.held and s.control.resets == 0
+        s.sensors()
+        answer = await s.submit("resume")
+        assert answer.accepted and answer.state == "running"
+        assert s.output.mode is OutputMode.DRIVE and not s.mission.held
+        assert s.ctl.pilot == "" and s.ctl.snapshot()["pilot"] == ""
+        assert s.control.resets == 1 and s.control.restarts == 1  # the mission goes on
+
+
+async def test_the_snapshot_names_everything_rovapp_status_shows() -> None:
+    async with service() as s:
+        snap = s.ctl.snapshot()
+        assert snap == {
+            "state": "idle",
+            "since": s.ctl.since,
+            "reason": "service started: waiting for an operator START",
+            "engaged": False,
+            "output": "off",
+            "frames_sent": 0,
+            "start_policy": "operator",
+            "allowed": ["start", "stop"],
+            "last_command": "",
+            "pilot": "",
+            "takeover": {
+                "samples": 0,
+                "pilot_samples": 0,
+                "neutral_interference": 0,
+                "lapsed": 0,
+                "held_back_frames": 0,
+            },
+        }
+
+
+async def test_unknown_and_disallowed_commands_are_refused_with_what_is_allowed() -> None:
+    async with service() as s:
+        answer = await s.submit("launch")
+        assert not answer.accepted and answer.reasons == (
+            "unknown command (allowed: start, pause, resume, abort, stop, pilot)",
+        )
+        answer = await s.submit(" PAUSE ")  # case and spaces do not matter: a known command
+        assert not answer.accepted and answer.command == "pause" and answer.state == "idle"
+        assert answer.reasons == ("not allowed in state idle (allowed: start, stop)",)
+        assert s.ctl.last_command == "pause refused (test)"
+        assert s.ctl.answers[-1] is answer
+
+
+async def test_abort_with_surface_keeps_driving_with_disarm_stops_at_once() -> None:
+    async with service(abort="surface") as s:
+        s.sensors()
+        assert (await s.submit("start")).accepted
+        answer = await s.submit("abort")
+        assert answer.accepted and answer.state == "aborted"
+        assert s.ctl.reason == "ABORT by test: surfacing"
+        assert s.output.mode is OutputMode.DRIVE and s.rig.fake.armed  # the behaviours surface
+        assert s.mission.aborted and not s.mission.held
+    async with service(abort="disarm") as s:
+        s.sensors()
+        assert (await s.submit("start")).accepted
+        answer = await s.submit("abort")
+        assert answer.accepted and s.ctl.reason == "ABORT by test: neutral, disarmed"
+        assert s.output.mode is OutputMode.OFF and not s.rig.fake.armed
+        assert s.mission.aborted
+
+
+async def test_stop_disarms_and_holds_and_from_idle_sends_no_frame() -> None:
+    async with service() as s:
+        frames = s.output.frames
+        answer = await s.submit("stop")  # idle: a disarm only, nothing on the pilot's channels
+        assert answer.accepted and answer.state == "idle" and s.ctl.reason == "STOP by test"
+        assert s.output.frames == frames and s.output.releases == 0
+        s.sensors()
+        assert (await s.submit("start")).accepted
+        answer = await s.submit("stop")
+        assert answer.accepted and answer.state == "idle"
+        assert s.output.mode is OutputMode.OFF and not s.rig.fake.armed
+        assert s.mission.holders == frozenset({"operator"})
+
+
+@asynccontextmanager
+async def running(abort: str = "surface") -> AsyncIterator[Service]:
+    """A started service with its watch loop running."""
+    async with service(abort) as s:
+        ready = asyncio.Event()
+        s.rig.tasks.append(asyncio.create_task(s.ctl.run(ready), name="test.lifecycle"))
+        await advance_until(s.rig.clock, ready.is_set)
+        s.sensors()
+        assert (await s.submit("start")).accepted
+        yield s
+
+
+async def test_a_disarm_by_someone_else_is_the_pilots_after_half_a_second() -> None:
+    async with running() as s:
+        s.rig.fake.armed = False  # the pilot's GCS disarmed it
+        await advance_until(s.rig.clock, lambda: not s.rig.link.autopilot.armed, step=0.01)
+        seen = s.rig.clock.now()
+        await advance_until(s.rig.clock, lambda: s.ctl.state.value != "running", step=0.01)
+        assert s.rig.clock.now() - seen >= 0.5  # a reboot sign may still come
+        assert s.ctl.state.value == "idle" and s.ctl.pilot == "disarm"
+        assert s.ctl.reason == "disarmed by the pilot (mode MANUAL); no re-arm"
+        assert s.output.mode is OutputMode.OFF and s.mission.holders == frozenset({"operator"})
+        assert [d for _, d in s.ctl.takeovers] == ["disarm"]
+        assert not s.rig.fake.armed  # and rovapp does not re-arm
+        await s.rig.clock.advance(2.0)
+        assert not s.rig.fake.armed and s.ctl.state.value == "idle"
+
+
+async def test_a_mode_change_rovapp_did_not_ask_for_is_a_takeover() -> None:
+    async with running() as s:
+        s.rig.fake.custom_mode = 0  # STABILIZE, still armed
+        await advance_until(s.rig.clock, lambda: s.ctl.state.value != "running")
+        assert s.ctl.state.value == "pilot"
+        assert s.ctl.pilot == "mode STABILIZE (rovapp set MANUAL)"
+        assert s.output.mode is OutputMode.OFF and s.rig.fake.armed  # neither disarm nor mode
+
+
+async def test_the_end_of_an_aborted_mission_disarms_and_says_why() -> None:
+    async with running() as s:
+        assert (await s.submit("abort")).accepted
+        s.rig.bus.publish(Topics.DEPTH, DepthReading(s.rig.clock.now(), 0.05, 0.0, 20.0, "t"))
+        s.mission.step(s.rig.clock.now())  # surfaced: the mission finishes
+        assert s.mission.finished
+        await advance_until(s.rig.clock, lambda: s.output.mode is OutputMode.OFF)
+        await advance_until(s.rig.clock, lambda: not s.rig.fake.armed)
+        assert s.ctl.state.value == "aborted" and s.ctl.reason == "operator ABORT (test)"
