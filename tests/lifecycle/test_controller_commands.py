@@ -10,16 +10,25 @@ prints. Fast where the lockstep runs take seconds: these are the room's cheap ki
 from __future__ import annotations
 
 import asyncio
+import itertools
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 from dataclasses import dataclass
 
 from rovapp.lifecycle.config import TakeoverConfig
 from rovapp.lifecycle.controller import LifecycleController
-from rovapp.messages import DepthReading, HeadingReading, RangeReading, SonarScan, Topics
+from rovapp.messages import (
+    DepthReading,
+    HeadingReading,
+    MavlinkTelemetry,
+    RangeReading,
+    SonarScan,
+    Topics,
+)
 from rovapp.mission import Mission, MissionConfig
 from rovapp.testing import advance_until
-from rovapp.vehicle.output import OutputMode, OutputStage, driven_channels
+from rovapp.vehicle.fakes import FakeArduSub
+from rovapp.vehicle.output import OutputMode, OutputStage, RcOverrideWriter, driven_channels
 from tests.vehicle.conftest import Rig, fake_rig
 
 
@@ -65,11 +74,19 @@ class Service:
 
 
 @asynccontextmanager
-async def service(abort: str = "surface") -> AsyncIterator[Service]:
-    async with fake_rig() as rig:
+async def service(
+    abort: str = "surface",
+    *,
+    start: str = "operator",
+    flight_mode: str | None = None,
+    fake: FakeArduSub | None = None,
+    takeover: TakeoverConfig | None = None,
+) -> AsyncIterator[Service]:
+    async with fake_rig(fake=fake) as rig:
         await advance_until(rig.clock, lambda: rig.link.link_up)
         cfg = rig.link.config.output
-        output = OutputStage(rig.link, rig.bus, rig.clock, cfg, mode=OutputMode.OFF)
+        mode = OutputMode.OFF if start == "operator" else OutputMode.DRIVE
+        output = OutputStage(rig.link, rig.bus, rig.clock, cfg, mode=mode)
         rig.tasks.append(asyncio.create_task(output.run(), name="test.output"))
         control = Control(Mission(MissionConfig(), rig.bus))
         ctl = LifecycleController(
@@ -79,12 +96,16 @@ async def service(abort: str = "surface") -> AsyncIterator[Service]:
             output=output,
             control=control,
             supervisor=None,
-            start="operator",
+            start=start,  # type: ignore[arg-type]
             abort=abort,  # type: ignore[arg-type]
-            flight_mode=None,
-            takeover=TakeoverConfig(),
+            flight_mode=flight_mode,
+            takeover=takeover or TakeoverConfig(),
             channels=driven_channels(cfg),
         )
+        # As rovapp.compose wires them: every frame sent is the pilot watch's reference.
+        writer = output.writer
+        assert isinstance(writer, RcOverrideWriter)
+        writer.listener = lambda values: ctl.watch.sent(values, rig.clock.now())
         yield Service(rig, output, ctl, control)
 
 
@@ -210,9 +231,9 @@ async def test_stop_disarms_and_holds_and_from_idle_sends_no_frame() -> None:
 
 
 @asynccontextmanager
-async def running(abort: str = "surface") -> AsyncIterator[Service]:
+async def running(abort: str = "surface", **kw: object) -> AsyncIterator[Service]:
     """A started service with its watch loop running."""
-    async with service(abort) as s:
+    async with service(abort, **kw) as s:  # type: ignore[arg-type]
         ready = asyncio.Event()
         s.rig.tasks.append(asyncio.create_task(s.ctl.run(ready), name="test.lifecycle"))
         await advance_until(s.rig.clock, ready.is_set)
@@ -255,3 +276,107 @@ async def test_the_end_of_an_aborted_mission_disarms_and_says_why() -> None:
         await advance_until(s.rig.clock, lambda: s.output.mode is OutputMode.OFF)
         await advance_until(s.rig.clock, lambda: not s.rig.fake.armed)
         assert s.ctl.state.value == "aborted" and s.ctl.reason == "operator ABORT (test)"
+
+
+def _rc(s: Service, **channels: int) -> None:
+    fields = {f"chan{c}_raw": 1500.0 for c in range(1, 9)}
+    fields |= {f"chan{name[2:]}_raw": float(v) for name, v in channels.items()}
+    s.rig.bus.publish(Topics.TELEMETRY, MavlinkTelemetry(s.rig.clock.now(), "RC_CHANNELS", fields))
+
+
+async def test_a_pilots_stick_in_rc_channels_makes_rovapp_yield() -> None:
+    async with running() as s:
+        await s.rig.clock.advance(0.5)  # rovapp's frames (neutral: no command) are known
+        _rc(s)  # rovapp's own values: nothing
+        assert s.ctl.watch.samples == 1 and s.ctl.watch.pilot_samples == 0
+        _rc(s, ch5=1700)  # a pilot's forward push: held back, waiting for confirmation
+        assert s.output.mode is OutputMode.DRIVE and s.ctl.state.value == "running"
+        await s.rig.clock.advance(0.05)
+        _rc(s, ch5=1700)
+        await s.rig.clock.advance(0.0)
+        assert s.ctl.state.value == "pilot" and s.ctl.pilot == "rc_channels ch5=1700"
+        assert s.output.mode is OutputMode.OFF and s.rig.fake.armed
+        assert s.ctl.snapshot()["takeover"]["pilot_samples"] == 2  # type: ignore[index]
+        assert [d for _, d in s.ctl.takeovers] == ["rc_channels ch5=1700"]
+
+
+async def test_rc_channels_are_not_judged_with_the_watch_off_or_while_not_engaged() -> None:
+    async with running(takeover=TakeoverConfig(enabled=False)) as s:
+        await s.rig.clock.advance(0.5)
+        for _ in range(3):
+            _rc(s, ch5=1700)
+            await s.rig.clock.advance(0.05)
+        assert s.ctl.state.value == "running" and s.ctl.watch.samples == 0
+    async with running() as s:
+        assert (await s.submit("stop")).accepted
+        for _ in range(3):
+            _rc(s, ch5=1700)
+            await s.rig.clock.advance(0.05)
+        assert s.ctl.state.value == "idle" and s.ctl.watch.samples == 0
+
+
+async def test_the_status_goes_out_on_every_change_and_once_a_second() -> None:
+    async with service() as s:
+        statuses = s.rig.bus.queue(Topics.LIFECYCLE, "test", maxsize=1000)
+        answers = s.rig.bus.queue(Topics.COMMANDS, "test", maxsize=100)
+        ready = asyncio.Event()
+        s.rig.tasks.append(asyncio.create_task(s.ctl.run(ready), name="test.lifecycle"))
+        await advance_until(s.rig.clock, ready.is_set)
+        await s.rig.clock.advance(3.05)
+        stamps = []
+        while (status := statuses.poll()) is not None:
+            stamps.append(status.stamp)
+            last = status
+        assert len(stamps) == 4  # the one at start, then one a second
+        gaps = [round(b - a, 6) for a, b in itertools.pairwise(stamps)]
+        assert 1.0 <= gaps[0] < 1.1 and gaps[1:] == [1.0, 1.0]  # on the 0.1 s tick grid
+        assert (last.state, last.engaged, last.start_policy) == ("idle", False, "operator")
+        s.sensors()
+        await s.submit("start")
+        answer = answers.poll()
+        assert answer is not None and answer.command == "start" and answer.accepted
+        published = []
+        while (status := statuses.poll()) is not None:
+            published.append(status)
+        assert published[-1].state == "running" and published[-1].engaged
+        assert published[-1].reason == "START by test"
+        assert published[-1].last_command == "start accepted (test)"
+
+
+async def test_a_refused_arm_hands_back_at_once_and_says_why() -> None:
+    async with service(fake=FakeArduSub(boot_refuse_arm_s=1000.0)) as s:
+        s.sensors()
+        answer = await s.submit("start")
+        assert not answer.accepted and answer.state == "idle" and answer.reasons
+        assert "arm" in answer.reasons[0].lower()
+        assert s.output.mode is OutputMode.OFF and not s.rig.fake.armed
+        assert s.mission.holders == frozenset({"operator"})
+
+
+async def test_start_sets_the_configured_flight_mode_and_watches_for_a_change() -> None:
+    async with running(flight_mode="STABILIZE") as s:
+        assert s.rig.fake.custom_mode == 0 and s.rig.fake.armed
+        s.rig.fake.custom_mode = 19  # MANUAL, set by someone else
+        await advance_until(s.rig.clock, lambda: s.ctl.state.value != "running")
+        assert s.ctl.pilot == "mode MANUAL (rovapp set STABILIZE)"
+
+
+async def test_start_immediate_runs_from_the_start_and_ends_with_the_mission() -> None:
+    async with service(start="immediate") as s:
+        assert s.ctl.state.value == "running" and not s.mission.held
+        assert s.ctl.reason == "start = immediate: running from the start"
+        ready = asyncio.Event()
+        s.rig.tasks.append(asyncio.create_task(s.ctl.run(ready), name="test.lifecycle"))
+        await advance_until(s.rig.clock, ready.is_set)
+        first = s.ctl.answers[0]
+        assert (first.command, first.who, first.accepted) == (
+            "start",
+            "config (start = immediate)",
+            True,
+        )
+        s.mission.abort(s.rig.clock.now(), "mission timeout")
+        s.rig.bus.publish(Topics.DEPTH, DepthReading(s.rig.clock.now(), 0.05, 0.0, 20.0, "t"))
+        s.mission.step(s.rig.clock.now())
+        await advance_until(s.rig.clock, lambda: s.ctl.state.value != "running")
+        assert s.ctl.state.value == "aborted" and s.ctl.reason == "mission timeout"
+        assert s.output.mode is OutputMode.DRIVE  # the app's shutdown stops and disarms
