@@ -17,10 +17,13 @@ from rovapp.messages import (
     CommandAnswer,
     DepthReading,
     HeadingReading,
+    MavlinkTelemetry,
     RangeReading,
     SonarScan,
     Topics,
 )
+from rovapp.safety.watch import LEAK_BIT
+from tests.faults.test_supervisor import Rig as SupervisorRig
 
 
 class Target:
@@ -97,4 +100,31 @@ async def test_without_a_supervisor_start_needs_the_link_and_every_sensor_fresh(
         "sensor sensors.ping1d: stale (last reading 2.2 s ago)",
         "sensor sensors.sonar: stale (last reading 2.2 s ago)",
         "sensor sensors.depth: stale (last reading 2.2 s ago)",
+    ]
+
+
+def test_with_a_supervisor_start_names_sensor_faults_active_faults_and_the_latch() -> None:
+    rig = SupervisorRig()
+    rig.run(0.0, 1.0)
+    up = SimpleNamespace(link_up=True)
+    assert start_problems(1.0, up, rig.sup, rig.bus) == []
+    rig.run(1.05, 2.5, sonar=0.40)  # the wall closer than allowed: a fault, not a sensor's
+    assert start_problems(2.5, up, rig.sup, rig.bus) == [
+        "fault active: wall_too_close:wall (0.40 m (sonar 180°))"
+    ]
+    rig.run(2.55, 5.0)
+    assert start_problems(5.0, up, rig.sup, rig.bus) == []  # cleared
+    leak = {
+        "onboard_control_sensors_enabled_extended": float(LEAK_BIT),
+        "onboard_control_sensors_health_extended": 0.0,
+    }
+    rig.bus.publish(Topics.TELEMETRY, MavlinkTelemetry(5.0, "SYS_STATUS", leak))
+    rig.run(5.05, 5.5)
+    problems = start_problems(5.5, up, rig.sup, rig.bus)
+    assert problems[0] == "failsafe latched (surface): STOP clears it"
+    assert problems[1].startswith("fault active: leak:")
+    rig.sup.check(13.0)  # every sensor silent for 7.5 s: judged by the watches, named once
+    assert start_problems(13.0, up, rig.sup, rig.bus)[:4] == [
+        f"sensor {name}: sensor_stale (no valid reading for 7.5 s)"
+        for name in ("ping1d", "sonar", "heading", "depth")
     ]
