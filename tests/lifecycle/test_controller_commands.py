@@ -380,3 +380,37 @@ async def test_start_immediate_runs_from_the_start_and_ends_with_the_mission() -
         await advance_until(s.rig.clock, lambda: s.ctl.state.value != "running")
         assert s.ctl.state.value == "aborted" and s.ctl.reason == "mission timeout"
         assert s.output.mode is OutputMode.DRIVE  # the app's shutdown stops and disarms
+
+
+async def test_without_a_supervisor_a_disarm_after_a_reboot_sign_is_a_failsafe() -> None:
+    async with running() as s:
+        await s.rig.clock.advance(0.5)
+        s.rig.fake.armed = False  # the autopilot rebooted: it comes back disarmed ...
+        await advance_until(s.rig.clock, lambda: not s.rig.link.autopilot.armed, step=0.01)
+        now = s.rig.clock.now()
+        for boot_ms in (60_000.0, 1_000.0):  # ... with its boot clock gone back
+            attitude = MavlinkTelemetry(now, "ATTITUDE", {"time_boot_ms": boot_ms})
+            s.rig.bus.publish(Topics.TELEMETRY, attitude)
+        await advance_until(s.rig.clock, lambda: s.ctl.state.value != "running", step=0.01)
+        assert s.rig.clock.now() - now < 0.5  # not the pilot's disarm: no grace to wait
+        assert s.ctl.state.value == "failsafe"
+        assert s.ctl.reason == "autopilot rebooted (boot time went back)"
+        assert s.output.mode is OutputMode.OFF and s.ctl.pilot == ""
+        answer = await s.submit("start")
+        assert not answer.accepted and answer.reasons == (
+            "not allowed in state failsafe (allowed: pilot, stop);"
+            " autopilot rebooted (boot time went back); STOP clears it",
+        )
+
+
+async def test_a_sample_the_watch_cannot_judge_is_counted_and_breaks_nothing() -> None:
+    async with running() as s:
+        await s.rig.clock.advance(0.5)
+        bad = MavlinkTelemetry(s.rig.clock.now(), "RC_CHANNELS", {"chan5_raw": "x"})  # type: ignore[dict-item]
+        s.rig.bus.publish(Topics.TELEMETRY, bad)  # raises inside the watch: caught
+        assert s.ctl.judge_errors == 1 and s.ctl.state.value == "running"
+        _rc(s, ch5=1700)
+        await s.rig.clock.advance(0.05)
+        _rc(s, ch5=1700)
+        await s.rig.clock.advance(0.0)
+        assert s.ctl.state.value == "pilot"  # the watch still works
