@@ -85,6 +85,18 @@ def test_numeric_fields_keep_numbers_only() -> None:
     assert numeric_fields(servo)["servo1_raw"] == 1500.0
 
 
+def test_numeric_fields_spell_array_items_as_name_index() -> None:
+    ap = autopilot()
+    cells = [4100, 4050, 4075] + [65535] * 7  # three cells reported, the rest not
+    battery = ap.battery_status_encode(0, 0, 0, 2500, cells, -150, 1200, 3400, 87)
+    fields = numeric_fields(one(bytes(battery.pack(ap))))
+    assert [fields[f"voltages[{i}]"] for i in range(10)] == [float(v) for v in cells]
+    assert "voltages" not in fields  # the list itself is not a number
+    assert fields["current_battery"] == -150.0 and fields["battery_remaining"] == 87.0
+    assert all(type(v) is float for v in fields.values())
+    assert fields["voltages_ext[0]"] == 0.0  # the extension array, zero-filled on the wire
+
+
 def test_received_frames_are_counted_by_kind_and_only_ours_update_the_state() -> None:
     session = MavlinkSession()
     ours, gcs, other_comp = autopilot(), autopilot(255, 190), autopilot(1, 194)
