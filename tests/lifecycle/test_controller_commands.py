@@ -15,6 +15,8 @@ from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 from dataclasses import dataclass
 
+from structlog.testing import capture_logs
+
 from rovapp.lifecycle.config import TakeoverConfig
 from rovapp.lifecycle.controller import LifecycleController
 from rovapp.messages import (
@@ -122,7 +124,7 @@ async def test_start_pause_resume_hold_and_release_the_mission_as_the_operator()
         answer = await s.submit("pause")
         assert answer.accepted and answer.state == "paused"
         assert s.output.mode is OutputMode.NEUTRAL and s.rig.fake.armed
-        assert s.mission.holders == frozenset({"operator"})
+        assert s.mission.held and s.mission.holders == frozenset({"operator"})
         snap = s.ctl.snapshot()
         assert (snap["state"], snap["reason"]) == ("paused", "PAUSE by test")
         assert snap["allowed"] == ["abort", "pilot", "resume", "stop"]
@@ -218,16 +220,30 @@ async def test_abort_with_surface_keeps_driving_with_disarm_stops_at_once() -> N
 
 async def test_stop_disarms_and_holds_and_from_idle_sends_no_frame() -> None:
     async with service() as s:
-        frames = s.output.frames
+        overrides = len(s.rig.fake.overrides)
         answer = await s.submit("stop")  # idle: a disarm only, nothing on the pilot's channels
         assert answer.accepted and answer.state == "idle" and s.ctl.reason == "STOP by test"
-        assert s.output.frames == frames and s.output.releases == 0
+        assert len(s.rig.fake.overrides) == overrides and s.output.releases == 0
+        assert not s.output.latched
         s.sensors()
         assert (await s.submit("start")).accepted
         answer = await s.submit("stop")
         assert answer.accepted and answer.state == "idle"
         assert s.output.mode is OutputMode.OFF and not s.rig.fake.armed
-        assert s.mission.holders == frozenset({"operator"})
+        assert s.mission.held and s.mission.holders == frozenset({"operator"})
+
+
+async def test_stop_after_the_pilot_forgets_the_pilot() -> None:
+    async with service() as s:
+        s.sensors()
+        assert (await s.submit("start")).accepted
+        assert (await s.submit("pilot")).accepted
+        snap = s.ctl.snapshot()
+        assert snap["pilot"] == "operator (test)"
+        assert snap["frames_sent"] == s.output.frames + 1  # the release counts once
+        assert s.output.releases == 1 and s.output.frames > 0
+        assert (await s.submit("stop")).accepted
+        assert s.ctl.pilot == "" and s.ctl.snapshot()["pilot"] == ""
 
 
 @asynccontextmanager
@@ -269,7 +285,11 @@ async def test_a_mode_change_rovapp_did_not_ask_for_is_a_takeover() -> None:
 
 async def test_the_end_of_an_aborted_mission_disarms_and_says_why() -> None:
     async with running() as s:
+        s.mission.step(s.rig.clock.now())  # the control loop steps the mission
+        await s.rig.clock.advance(0.5)
         assert (await s.submit("abort")).accepted
+        s.mission.step(s.rig.clock.now())
+        assert s.mission.phase.value == "surface" and not s.mission.finished
         s.rig.bus.publish(Topics.DEPTH, DepthReading(s.rig.clock.now(), 0.05, 0.0, 20.0, "t"))
         s.mission.step(s.rig.clock.now())  # surfaced: the mission finishes
         assert s.mission.finished
@@ -291,9 +311,12 @@ async def test_a_pilots_stick_in_rc_channels_makes_rovapp_yield() -> None:
         assert s.ctl.watch.samples == 1 and s.ctl.watch.pilot_samples == 0
         _rc(s, ch5=1700)  # a pilot's forward push: held back, waiting for confirmation
         assert s.output.mode is OutputMode.DRIVE and s.ctl.state.value == "running"
-        await s.rig.clock.advance(0.05)
+        held = s.output.held_back
+        await s.rig.clock.advance(0.2)  # within confirm_window_s (0.25 s): rovapp stays quiet
+        assert s.output.held_back > held
         _rc(s, ch5=1700)
         await s.rig.clock.advance(0.0)
+        assert s.ctl.judge_errors == 0
         assert s.ctl.state.value == "pilot" and s.ctl.pilot == "rc_channels ch5=1700"
         assert s.output.mode is OutputMode.OFF and s.rig.fake.armed
         assert s.ctl.snapshot()["takeover"]["pilot_samples"] == 2  # type: ignore[index]
@@ -307,12 +330,36 @@ async def test_rc_channels_are_not_judged_with_the_watch_off_or_while_not_engage
             _rc(s, ch5=1700)
             await s.rig.clock.advance(0.05)
         assert s.ctl.state.value == "running" and s.ctl.watch.samples == 0
+    for command in ("stop", "pilot"):  # off latched (after a stop) and off unlatched
+        async with running() as s:
+            await s.rig.clock.advance(0.5)
+            assert (await s.submit(command)).accepted
+            for _ in range(3):
+                _rc(s, ch5=1700)
+                await s.rig.clock.advance(0.05)
+            assert s.ctl.watch.samples == 0 and s.ctl.watch.pilot_samples == 0
     async with running() as s:
-        assert (await s.submit("stop")).accepted
-        for _ in range(3):
+        await s.rig.clock.advance(0.5)
+        status = MavlinkTelemetry(s.rig.clock.now(), "SYS_STATUS", {"load": 100.0})
+        s.rig.bus.publish(Topics.TELEMETRY, status)  # not RC_CHANNELS: not a sample
+        assert s.ctl.watch.samples == 0
+
+
+async def test_rc_channels_during_a_command_are_not_judged() -> None:
+    async with service() as s:
+        ready = asyncio.Event()
+        s.rig.tasks.append(asyncio.create_task(s.ctl.run(ready), name="test.lifecycle"))
+        await advance_until(s.rig.clock, ready.is_set)
+        s.sensors()
+        task = asyncio.create_task(s.ctl.submit("start", "test"))
+        await advance_until(s.rig.clock, lambda: s.output.mode is OutputMode.NEUTRAL)
+        for _ in range(3):  # while START takes the vehicle: its own frames, not the pilot's
             _rc(s, ch5=1700)
             await s.rig.clock.advance(0.05)
-        assert s.ctl.state.value == "idle" and s.ctl.watch.samples == 0
+        await advance_until(s.rig.clock, task.done)
+        assert task.result().accepted
+        await s.rig.clock.advance(0.5)
+        assert s.ctl.state.value == "running" and s.ctl.watch.pilot_samples == 0
 
 
 async def test_the_status_goes_out_on_every_change_and_once_a_second() -> None:
@@ -382,6 +429,33 @@ async def test_start_immediate_runs_from_the_start_and_ends_with_the_mission() -
         assert s.output.mode is OutputMode.DRIVE  # the app's shutdown stops and disarms
 
 
+async def test_without_a_supervisor_a_heartbeat_gap_then_a_disarm_is_a_failsafe() -> None:
+    async with running() as s:
+        await s.rig.clock.advance(0.5)
+        s.rig.fake.silent = True  # the autopilot reboots: no HEARTBEAT for 2 s ...
+        s.rig.fake.armed = False
+        await s.rig.clock.advance(2.0)
+        s.rig.fake.silent = False  # ... and comes back disarmed
+        await advance_until(s.rig.clock, lambda: s.ctl.state.value != "running", step=0.01)
+        assert s.ctl.state.value == "failsafe"
+        assert s.ctl.reason.startswith("autopilot rebooted (heartbeat gap ")
+        assert s.output.mode is OutputMode.OFF and s.ctl.pilot == ""
+
+
+async def test_a_heartbeat_gap_while_armed_as_rovapp_left_it_is_forgotten() -> None:
+    async with running() as s:
+        last = s.rig.link.autopilot.stamp
+        await advance_until(s.rig.clock, lambda: s.rig.link.autopilot.stamp != last, step=0.01)
+        s.rig.fake.silent = True  # a tether hiccup: one HEARTBEAT (1 Hz) lost, a 2 s gap ...
+        await s.rig.clock.advance(1.1)
+        s.rig.fake.silent = False  # ... shorter than the link timeout; still armed, same mode
+        await s.rig.clock.advance(2.0)
+        assert s.ctl.state.value == "running"
+        s.rig.fake.armed = False  # later the pilot disarms: theirs, not a reboot
+        await advance_until(s.rig.clock, lambda: s.ctl.state.value != "running", step=0.01)
+        assert s.ctl.state.value == "idle" and s.ctl.pilot == "disarm"
+
+
 async def test_without_a_supervisor_a_disarm_after_a_reboot_sign_is_a_failsafe() -> None:
     async with running() as s:
         await s.rig.clock.advance(0.5)
@@ -407,8 +481,12 @@ async def test_a_sample_the_watch_cannot_judge_is_counted_and_breaks_nothing() -
     async with running() as s:
         await s.rig.clock.advance(0.5)
         bad = MavlinkTelemetry(s.rig.clock.now(), "RC_CHANNELS", {"chan5_raw": "x"})  # type: ignore[dict-item]
-        s.rig.bus.publish(Topics.TELEMETRY, bad)  # raises inside the watch: caught
-        assert s.ctl.judge_errors == 1 and s.ctl.state.value == "running"
+        with capture_logs() as logs:
+            s.rig.bus.publish(Topics.TELEMETRY, bad)  # raises inside the watch: caught
+            s.rig.bus.publish(Topics.TELEMETRY, bad)
+        assert s.ctl.judge_errors == 2 and s.ctl.state.value == "running"
+        failed = [e for e in logs if e["event"] == "takeover watch failed on a sample"]
+        assert len(failed) == 2 and failed[0]["log_level"] == "error"
         _rc(s, ch5=1700)
         await s.rig.clock.advance(0.05)
         _rc(s, ch5=1700)
