@@ -15,12 +15,14 @@ from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 from dataclasses import dataclass
 
+import structlog
 from structlog.testing import capture_logs
 
 from rovapp.lifecycle.config import TakeoverConfig
 from rovapp.lifecycle.controller import LifecycleController
 from rovapp.messages import (
     DepthReading,
+    FusedCommand,
     HeadingReading,
     MavlinkTelemetry,
     RangeReading,
@@ -56,6 +58,7 @@ class Service:
     output: OutputStage
     ctl: LifecycleController
     control: Control
+    built_at: float
 
     @property
     def mission(self) -> Mission:
@@ -83,6 +86,7 @@ async def service(
     flight_mode: str | None = None,
     fake: FakeArduSub | None = None,
     takeover: TakeoverConfig | None = None,
+    log: object = None,
 ) -> AsyncIterator[Service]:
     async with fake_rig(fake=fake) as rig:
         await advance_until(rig.clock, lambda: rig.link.link_up)
@@ -103,17 +107,19 @@ async def service(
             flight_mode=flight_mode,
             takeover=takeover or TakeoverConfig(),
             channels=driven_channels(cfg),
+            log=log,
         )
         # As rovapp.compose wires them: every frame sent is the pilot watch's reference.
         writer = output.writer
         assert isinstance(writer, RcOverrideWriter)
         writer.listener = lambda values: ctl.watch.sent(values, rig.clock.now())
-        yield Service(rig, output, ctl, control)
+        yield Service(rig, output, ctl, control, rig.clock.now())
 
 
 async def test_start_pause_resume_hold_and_release_the_mission_as_the_operator() -> None:
     async with service() as s:
-        assert s.mission.holders == frozenset({"operator"})  # nothing runs before START
+        assert s.mission.held and s.mission.holders == frozenset({"operator"})  # before START
+        assert s.ctl.since == s.built_at > 0.0
         s.sensors()
         answer = await s.submit("start")
         assert answer.accepted and answer.state == "running", answer.reasons
@@ -492,3 +498,100 @@ async def test_a_sample_the_watch_cannot_judge_is_counted_and_breaks_nothing() -
         _rc(s, ch5=1700)
         await s.rig.clock.advance(0.0)
         assert s.ctl.state.value == "pilot"  # the watch still works
+
+
+async def test_start_with_a_stale_sensor_is_refused_and_takes_nothing() -> None:
+    async with service() as s:
+        answer = await s.submit("start")  # no sensor ever heard
+        assert not answer.accepted and answer.state == "idle"
+        assert answer.reasons[0] == "sensor sensors.ping1d: stale (never heard)"
+        assert not s.rig.fake.armed and s.output.mode is OutputMode.OFF
+        assert s.control.restarts == 0 and s.mission.held
+
+
+async def test_start_immediate_watches_the_configured_flight_mode_from_the_start() -> None:
+    async with service(start="immediate", flight_mode="MANUAL") as s:
+        arm = asyncio.create_task(s.rig.link.arm())  # the app armed before the lifecycle ran
+        await advance_until(s.rig.clock, arm.done)
+        ready = asyncio.Event()
+        s.rig.tasks.append(asyncio.create_task(s.ctl.run(ready), name="test.lifecycle"))
+        await advance_until(s.rig.clock, ready.is_set)
+        await s.rig.clock.advance(1.0)
+        assert s.ctl.state.value == "running"
+        s.rig.fake.custom_mode = 0
+        await advance_until(s.rig.clock, lambda: s.ctl.state.value != "running")
+        assert s.ctl.pilot == "mode STABILIZE (rovapp set MANUAL)"
+
+
+async def test_what_an_operator_reads_in_the_log() -> None:
+    with capture_logs() as logs:
+        async with running() as s:
+            await s.rig.clock.advance(0.2)
+            for _ in range(10):  # rovapp drives: a fresh command each 50 ms
+                s.rig.bus.publish(Topics.FUSED, FusedCommand(s.rig.clock.now(), surge=0.2))
+                await s.rig.clock.advance(0.05)
+            await s.submit("pause")  # accepted
+            await s.submit("pause")  # refused: already paused
+            await s.submit("pilot")
+            now = s.ctl.takeovers[-1][0]
+            last = s.output.last_drive_at
+    commands = [e for e in logs if e["event"] == "operator command"]
+    assert [(e["command"], e["accepted"], e["log_level"]) for e in commands] == [
+        ("start", True, "info"),
+        ("pause", True, "info"),
+        ("pause", False, "warning"),
+        ("pilot", True, "info"),
+    ]
+    refused = commands[2]
+    assert (refused["who"], refused["state"], refused["component"]) == (
+        "test",
+        "paused",
+        "lifecycle",
+    )
+    assert refused["reasons"] == [
+        "not allowed in state paused (allowed: abort, pilot, resume, stop)"
+    ]
+    changes = [(e["previous"], e["state"], e["why"]) for e in logs if e["event"] == "lifecycle"]
+    assert changes == [  # a state change is logged once, a refusal changes nothing
+        ("idle", "running", "START by test"),
+        ("running", "paused", "PAUSE by test"),
+        ("paused", "pilot", "pilot took over: operator (test)"),
+    ]
+    (yielded,) = [e for e in logs if e["event"] == "pilot takeover: rovapp yields"]
+    assert (yielded["sign"], yielded["state"], yielded["log_level"]) == (
+        "operator (test)",
+        "paused",
+        "warning",
+    )
+    assert last is not None and yielded["last_drive_age_s"] == round(now - last, 4)
+
+
+async def test_a_logger_given_is_the_one_used() -> None:
+    with capture_logs() as logs:
+        async with service(log=structlog.get_logger().bind(component="mine")) as s:
+            await s.submit("stop")
+    assert {e["component"] for e in logs if e["event"] == "operator command"} == {"mine"}
+
+
+async def test_the_published_status_carries_the_takeover() -> None:
+    async with running() as s:
+        statuses = s.rig.bus.queue(Topics.LIFECYCLE, "test", maxsize=1000)
+        await s.rig.clock.advance(0.5)
+        _rc(s, ch5=1525)  # centred sticks: a GCS joystick at rest is a pilot too
+        await s.rig.clock.advance(0.05)
+        _rc(s, ch5=1525)
+        await s.rig.clock.advance(0.0)
+        now = s.rig.clock.now()
+        last = None
+        while (status := statuses.poll()) is not None:
+            last = status
+        assert last is not None and last.stamp == now and last.since == s.ctl.since == now
+        assert (last.state, last.engaged, last.pilot) == (
+            "pilot",
+            False,
+            "rc_channels ch5=1525 (centred: a GCS joystick at rest)",
+        )
+        assert (last.suspect_samples, last.neutral_interference) == (2, 2)
+        answer = await s.submit("launch")
+        assert answer.stamp == s.rig.clock.now() and answer.command == "launch"
+        assert answer.who == "test" and answer.accepted is False
