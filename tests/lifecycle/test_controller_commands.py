@@ -592,6 +592,6 @@ async def test_the_published_status_carries_the_takeover() -> None:
             "rc_channels ch5=1525 (centred: a GCS joystick at rest)",
         )
         assert (last.suspect_samples, last.neutral_interference) == (2, 2)
-        answer = await s.submit("launch")
+        answer = await s.ctl.submit("launch", "test")  # answered at once
         assert answer.stamp == s.rig.clock.now() and answer.command == "launch"
         assert answer.who == "test" and answer.accepted is False
