@@ -32,7 +32,7 @@ mission|rovapp/mission.py|tests/navigation/test_mission.py tests/navigation/test
 control|rovapp/control.py|tests/navigation/test_control.py tests/navigation/test_control_edges.py tests/navigation/test_closed_loop.py
 fuzzy|rovapp/fuzzy/controllers.py|tests/navigation/test_controllers.py tests/navigation/test_controllers_edges.py tests/fuzzy
 ping|rovapp/ping_protocol.py|tests/sensors/test_ping_checksum.py tests/sensors/test_ping_framing.py tests/sensors/test_ping1d.py tests/sensors/test_ping360.py tests/sensors/test_ping_streams.py tests/fuzz/test_wire_parsers.py
-lifecycle|rovapp/lifecycle/*|tests/lifecycle/test_takeover_watch.py tests/lifecycle/test_relay_and_checks.py tests/lifecycle/test_controller_commands.py
+lifecycle|rovapp/lifecycle/*|tests/lifecycle/test_takeover_watch.py tests/lifecycle/test_relay_and_checks.py tests/lifecycle/test_controller_commands.py tests/lifecycle/test_controller_safety.py
 takeover|rovapp/lifecycle/takeover.py|tests/lifecycle/test_takeover_watch.py
 "
 

@@ -30,6 +30,9 @@ from rovapp.messages import (
     Topics,
 )
 from rovapp.mission import Mission, MissionConfig
+from rovapp.safety.config import SafetyConfig
+from rovapp.safety.gate import SafetyGate
+from rovapp.safety.supervisor import SafetySupervisor
 from rovapp.testing import advance_until
 from rovapp.vehicle.fakes import FakeArduSub
 from rovapp.vehicle.output import OutputMode, OutputStage, RcOverrideWriter, driven_channels
@@ -87,6 +90,7 @@ async def service(
     fake: FakeArduSub | None = None,
     takeover: TakeoverConfig | None = None,
     log: object = None,
+    safety: SafetyConfig | None = None,
 ) -> AsyncIterator[Service]:
     async with fake_rig(fake=fake) as rig:
         await advance_until(rig.clock, lambda: rig.link.link_up)
@@ -95,13 +99,29 @@ async def service(
         output = OutputStage(rig.link, rig.bus, rig.clock, cfg, mode=mode)
         rig.tasks.append(asyncio.create_task(output.run(), name="test.output"))
         control = Control(Mission(MissionConfig(), rig.bus))
+        writer = output.writer
+        assert isinstance(writer, RcOverrideWriter)
+        supervisor = None
+        if safety is not None:  # as rovapp.compose: the gate wraps the output's writer
+            gate = SafetyGate(writer, safety.surface_heave)
+            output.writer = gate
+            supervisor = SafetySupervisor(
+                safety,
+                rig.bus,
+                rig.clock,
+                gate=gate,
+                output=output,
+                link=rig.link,
+                mission=control.mission,
+                flight_mode=flight_mode,
+            )
         ctl = LifecycleController(
             rig.bus,
             rig.clock,
             link=rig.link,
             output=output,
             control=control,
-            supervisor=None,
+            supervisor=supervisor,
             start=start,  # type: ignore[arg-type]
             abort=abort,  # type: ignore[arg-type]
             flight_mode=flight_mode,
@@ -110,8 +130,6 @@ async def service(
             log=log,
         )
         # As rovapp.compose wires them: every frame sent is the pilot watch's reference.
-        writer = output.writer
-        assert isinstance(writer, RcOverrideWriter)
         writer.listener = lambda values: ctl.watch.sent(values, rig.clock.now())
         yield Service(rig, output, ctl, control, rig.clock.now())
 
