@@ -287,7 +287,11 @@ async def test_a_disarm_by_someone_else_is_the_pilots_after_half_a_second() -> N
         s.rig.fake.armed = False  # the pilot's GCS disarmed it
         await advance_until(s.rig.clock, lambda: not s.rig.link.autopilot.armed, step=0.01)
         seen = s.rig.clock.now()
-        await advance_until(s.rig.clock, lambda: s.ctl.state.value != "running", step=0.01)
+        with capture_logs() as logs:
+            await advance_until(s.rig.clock, lambda: s.ctl.state.value != "running", step=0.01)
+        (line,) = [e for e in logs if e["event"] == "disarmed by someone else: rovapp stays idle"]
+        assert (line["mode"], line["log_level"]) == ("MANUAL", "warning")
+        assert s.mission.held
         assert s.rig.clock.now() - seen >= 0.5  # a reboot sign may still come
         assert s.ctl.state.value == "idle" and s.ctl.pilot == "disarm"
         assert s.ctl.reason == "disarmed by the pilot (mode MANUAL); no re-arm"
@@ -548,6 +552,7 @@ async def test_what_an_operator_reads_in_the_log() -> None:
             for _ in range(10):  # rovapp drives: a fresh command each 50 ms
                 s.rig.bus.publish(Topics.FUSED, FusedCommand(s.rig.clock.now(), surge=0.2))
                 await s.rig.clock.advance(0.05)
+            await s.rig.clock.advance(0.0123456)  # an age with more than 4 decimals
             await s.submit("pause")  # accepted
             await s.submit("pause")  # refused: already paused
             await s.submit("pilot")
@@ -613,3 +618,17 @@ async def test_the_published_status_carries_the_takeover() -> None:
         answer = await s.ctl.submit("launch", "test")  # answered at once
         assert answer.stamp == s.rig.clock.now() and answer.command == "launch"
         assert answer.who == "test" and answer.accepted is False
+
+
+async def test_a_boot_clock_sign_is_forgotten_once_an_armed_heartbeat_follows() -> None:
+    async with running() as s:
+        await s.rig.clock.advance(0.5)
+        now = s.rig.clock.now()
+        for boot_ms in (60_000.0, 1_000.0):  # a spurious step back of the boot clock ...
+            attitude = MavlinkTelemetry(now, "ATTITUDE", {"time_boot_ms": boot_ms})
+            s.rig.bus.publish(Topics.TELEMETRY, attitude)
+        await s.rig.clock.advance(2.0)  # ... while HEARTBEATs still say armed, in its mode
+        assert s.ctl.state.value == "running"
+        s.rig.fake.armed = False  # so a later disarm is the pilot's
+        await advance_until(s.rig.clock, lambda: s.ctl.state.value != "running", step=0.01)
+        assert s.ctl.state.value == "idle" and s.ctl.pilot == "disarm"

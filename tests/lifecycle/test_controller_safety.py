@@ -122,3 +122,14 @@ async def test_a_disarm_failsafe_ends_the_run_in_the_failsafe_state() -> None:
         assert not s.mission.finished
         assert s.ctl.reason == s.mission.status(s.rig.clock.now()).reason
         assert s.ctl.reason == "failsafe leak:autopilot"
+
+
+async def test_every_active_cause_is_named_in_the_failsafe_reason() -> None:
+    async with supervised() as (s, wall):
+        assert (await s.submit("start")).accepted
+        wall[0] = 0.40  # too close: held (not latched) ...
+        await s.rig.clock.advance(2.0)
+        assert s.ctl.state.value == "running"
+        _leak(s)  # ... then a leak latches
+        await advance_until(s.rig.clock, lambda: s.ctl.state.value != "running")
+        assert s.ctl.reason == "failsafe surface: leak:autopilot, wall_too_close:wall"

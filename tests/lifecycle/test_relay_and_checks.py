@@ -128,3 +128,22 @@ def test_with_a_supervisor_start_names_sensor_faults_active_faults_and_the_latch
         f"sensor {name}: sensor_stale (no valid reading for 7.5 s)"
         for name in ("ping1d", "sonar", "heading", "depth")
     ]
+
+
+def test_sensor_faults_are_named_once_by_their_watch_not_again_as_active_faults() -> None:
+    rig = SupervisorRig()
+    rig.run(0.0, 1.0)
+    t = 1.05
+    while t < 8.0:  # the Ping1D's last reading of each cycle is NaN
+        rig.feed(t)
+        rig.bus.publish(Topics.PING1D, RangeReading(t, float("nan"), 0.9))
+        rig.sup.check(t)
+        t += 0.05
+    rig.sup.check(40.0)
+    assert {kind for kind, _ in rig.sup.active} == {"sensor_invalid", "sensor_stale"}
+    assert start_problems(40.0, SimpleNamespace(link_up=True), rig.sup, rig.bus) == [
+        "sensor ping1d: sensor_invalid (NaN reading for 32.0 s)",
+        "sensor sonar: sensor_stale (no valid reading for 32.0 s)",
+        "sensor heading: sensor_stale (no valid reading for 32.0 s)",
+        "sensor depth: sensor_stale (no valid reading for 32.0 s)",
+    ]
