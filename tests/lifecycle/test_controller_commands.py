@@ -36,6 +36,7 @@ from rovapp.safety.supervisor import SafetySupervisor
 from rovapp.testing import advance_until
 from rovapp.vehicle.fakes import FakeArduSub
 from rovapp.vehicle.output import OutputMode, OutputStage, RcOverrideWriter, driven_channels
+from tests.navigation.test_mission import Rig as MissionRig
 from tests.vehicle.conftest import Rig, fake_rig
 
 
@@ -91,6 +92,7 @@ async def service(
     takeover: TakeoverConfig | None = None,
     log: object = None,
     safety: SafetyConfig | None = None,
+    plan: MissionConfig | None = None,
 ) -> AsyncIterator[Service]:
     async with fake_rig(fake=fake) as rig:
         await advance_until(rig.clock, lambda: rig.link.link_up)
@@ -98,7 +100,7 @@ async def service(
         mode = OutputMode.OFF if start == "operator" else OutputMode.DRIVE
         output = OutputStage(rig.link, rig.bus, rig.clock, cfg, mode=mode)
         rig.tasks.append(asyncio.create_task(output.run(), name="test.output"))
-        control = Control(Mission(MissionConfig(), rig.bus))
+        control = Control(Mission(plan or MissionConfig(), rig.bus))
         writer = output.writer
         assert isinstance(writer, RcOverrideWriter)
         supervisor = None
@@ -632,3 +634,25 @@ async def test_a_boot_clock_sign_is_forgotten_once_an_armed_heartbeat_follows() 
         s.rig.fake.armed = False  # so a later disarm is the pilot's
         await advance_until(s.rig.clock, lambda: s.ctl.state.value != "running", step=0.01)
         assert s.ctl.state.value == "idle" and s.ctl.pilot == "disarm"
+
+
+async def test_a_completed_mission_finishes_the_run_neutral_then_disarmed() -> None:
+    plan = MissionConfig(acquire=False, settle_s=0.5, circuits_per_depth=1, depths_m=(0.5,))
+    async with service(plan=plan) as s:
+        ready = asyncio.Event()
+        s.rig.tasks.append(asyncio.create_task(s.ctl.run(ready), name="test.lifecycle"))
+        await advance_until(s.rig.clock, ready.is_set)
+        vehicle = MissionRig(plan, shared=(s.rig.clock, s.rig.bus, s.mission))
+        vehicle.depth = 0.5
+        await vehicle.run(0.1)  # the mission's sensors, fresh for START's checks
+        s.sensors()
+        assert (await s.submit("start")).accepted
+        for _ in range(4):  # one circuit of four walls
+            await vehicle.corner()
+        assert s.mission.phase.value == "surface" and s.ctl.state.value == "running"
+        vehicle.depth = 0.05
+        await vehicle.run(1.0, lambda m: m.finished)
+        await advance_until(s.rig.clock, lambda: s.ctl.state.value != "running")
+        assert s.ctl.state.value == "finished" and s.ctl.reason == "mission complete"
+        await advance_until(s.rig.clock, lambda: not s.rig.fake.armed)
+        assert s.output.mode is OutputMode.OFF

@@ -28,11 +28,21 @@ DT = 0.05
 class Rig:
     """A mission on a virtual clock with an ideal vehicle: it is wherever the test says."""
 
-    def __init__(self, config: MissionConfig, *, dt: float = DT, start: float = 0.0) -> None:
+    def __init__(
+        self,
+        config: MissionConfig,
+        *,
+        dt: float = DT,
+        start: float = 0.0,
+        shared: tuple[VirtualClock, Bus, Mission] | None = None,
+    ) -> None:
         self.dt = dt  # a power of two makes every step time exact (boundary tests)
-        self.clock = VirtualClock(start)
-        self.bus = Bus(self.clock)
-        self.mission = Mission(config, self.bus)
+        if shared is None:
+            self.clock = VirtualClock(start)
+            self.bus = Bus(self.clock)
+            self.mission = Mission(config, self.bus)
+        else:  # an app's mission on its clock and bus (a lifecycle test drives it to its end)
+            self.clock, self.bus, self.mission = shared
         self.heading: float | None = 90.0
         self.range: float | None = 0.65
         self.depth: float | None = 0.4
