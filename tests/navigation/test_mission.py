@@ -28,13 +28,24 @@ DT = 0.05
 class Rig:
     """A mission on a virtual clock with an ideal vehicle: it is wherever the test says."""
 
-    def __init__(self, config: MissionConfig) -> None:
-        self.clock = VirtualClock()
-        self.bus = Bus(self.clock)
-        self.mission = Mission(config, self.bus)
-        self.heading = 90.0
+    def __init__(
+        self,
+        config: MissionConfig,
+        *,
+        dt: float = DT,
+        start: float = 0.0,
+        shared: tuple[VirtualClock, Bus, Mission] | None = None,
+    ) -> None:
+        self.dt = dt  # a power of two makes every step time exact (boundary tests)
+        if shared is None:
+            self.clock = VirtualClock(start)
+            self.bus = Bus(self.clock)
+            self.mission = Mission(config, self.bus)
+        else:  # an app's mission on its clock and bus (a lifecycle test drives it to its end)
+            self.clock, self.bus, self.mission = shared
+        self.heading: float | None = 90.0
         self.range: float | None = 0.65
-        self.depth = 0.4
+        self.depth: float | None = 0.4
         self.contour: tuple[int, float] | None = None
         self.ranges: tuple[float, ...] | None = None
         self.follow_target = True  # the heading jumps to any explicit heading target
@@ -45,8 +56,10 @@ class Rig:
         end = self.clock.now() + seconds
         while self.clock.now() < end - 1e-9:
             now = self.clock.now()
-            self.bus.publish(Topics.HEADING, HeadingReading(now, self.heading % 360.0, "t"))
-            self.bus.publish(Topics.DEPTH, DepthReading(now, self.depth, 0.0, 20.0, "t"))
+            if self.heading is not None:  # None: the compass is silent
+                self.bus.publish(Topics.HEADING, HeadingReading(now, self.heading % 360.0, "t"))
+            if self.depth is not None:
+                self.bus.publish(Topics.DEPTH, DepthReading(now, self.depth, 0.0, 20.0, "t"))
             if self.range is not None:
                 self.bus.publish(Topics.PING1D, RangeReading(now, self.range, 1.0))
             if self.contour is not None:
@@ -61,7 +74,7 @@ class Rig:
                 self.heading = target
             if until is not None and until(self.mission):
                 return
-            await self.clock.advance(DT)
+            await self.clock.advance(self.dt)
 
     async def corner(self) -> None:
         """Follow until the corner is taken and the next wall re-acquired."""
@@ -247,16 +260,25 @@ async def test_a_timeout_aborts_surfaces_and_disarms() -> None:
     [
         ("1-2-3-4", {90.0: 1, 180.0: 2, 270.0: 3, 0.0: 4, 85.0: 1}),
         ("4-3-2-1", {270.0: 1, 180.0: 4, 90.0: 3, 0.0: 2, 275.0: 1}),
+        # Half a degree either side of the halfway headings between two walls.
+        ("1-2-3-4", {134.5: 1, 135.5: 2, 224.5: 2, 225.5: 3}),
+        ("4-3-2-1", {224.5: 4, 225.5: 1, 314.5: 1, 315.5: 2}),
     ],
 )
 def test_wall_numbers_follow_the_direction(direction: str, headings: dict) -> None:
     mission = Mission(MissionConfig(direction=direction), Bus(VirtualClock()))
     for heading, wall in headings.items():
-        assert mission._wall_for_heading(heading) == wall
+        assert mission._wall_for_heading(heading) == wall, heading
     expected_side = WallSide.PORT if direction == "1-2-3-4" else WallSide.STARBOARD
     assert mission.wall_side is expected_side
     nxt = [mission._next_wall(w) for w in (1, 2, 3, 4)]
     assert nxt == ([2, 3, 4, 1] if direction == "1-2-3-4" else [4, 1, 2, 3])
+
+
+def test_wall_numbers_turn_with_tank_north() -> None:
+    mission = Mission(MissionConfig(tank_north_deg=30.0), Bus(VirtualClock()))
+    walls = {120.0: 1, 210.0: 2, 300.0: 3, 30.0: 4, 164.5: 1, 165.5: 2}
+    assert {h: mission._wall_for_heading(h) for h in walls} == walls
 
 
 def test_mission_config_validation() -> None:
