@@ -13,7 +13,7 @@ import tomllib
 from pathlib import Path
 from typing import Any
 
-from rovapp.sim.fault_scenarios import (
+from rovapp.demo.fault_scenarios import (
     SCENARIOS,
     ScenarioResult,
     format_table,

@@ -9,7 +9,7 @@ from typing import Any
 
 import pytest
 
-from rovapp.sim.fault_scenarios import SCENARIOS, ScenarioResult, format_table
+from rovapp.demo.fault_scenarios import SCENARIOS, ScenarioResult, format_table
 
 ROOT = Path(__file__).resolve().parents[2]
 

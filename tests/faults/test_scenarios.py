@@ -6,14 +6,14 @@ from typing import Any
 
 import pytest
 
-from rovapp.safety.config import SafetyConfig
-from rovapp.sim.fault_scenarios import (
+from rovapp.demo.fault_scenarios import (
     SCENARIOS,
     ScenarioResult,
     false_alarm_run,
     run_scenario,
     scenario,
 )
+from rovapp.safety.config import SafetyConfig
 
 #: Known gap (2026-12-21, issue 16's closing note): since the emulator's yaw rate loop
 #: integrates as ArduSub's does, a dead rear-starboard horizontal is not named within 200 s:

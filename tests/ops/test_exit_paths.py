@@ -26,10 +26,10 @@ from rovapp.bus import Bus
 from rovapp.clock import VirtualClock
 from rovapp.config import parse_config
 from rovapp.demo import variants
+from rovapp.demo.fault_scenarios import run_scenario, scenario
 from rovapp.demo.lockstep import run_lockstep
 from rovapp.ops.runtime import build_ops, run_with_ops
 from rovapp.plugins import PluginRegistry
-from rovapp.sim.fault_scenarios import run_scenario, scenario
 from rovapp.testing import FakeOutput
 
 ROOT = Path(__file__).resolve().parents[2]
