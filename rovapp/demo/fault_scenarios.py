@@ -44,6 +44,7 @@ __all__ = [
     "false_alarm_run",
     "format_table",
     "main",
+    "parse_seeds",
     "run_scenario",
     "scenario",
 ]
@@ -553,7 +554,8 @@ async def false_alarm_run(
     return Counter(e.fault for e in supervisor.events if e.active), summary
 
 
-def _seeds(text: str) -> list[int]:
+def parse_seeds(text: str) -> list[int]:
+    """Seeds on a command line: a range ``0-9`` or a list ``1,4,7``."""
     if "-" in text:
         lo, hi = text.split("-", 1)
         return list(range(int(lo), int(hi) + 1))
@@ -566,7 +568,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         prog="python -m rovapp.demo.fault_scenarios",
         description="Whole fault-free missions: count the failsafes they raise (false alarms).",
     )
-    parser.add_argument("--false-alarms", type=_seeds, required=True, metavar="SEEDS")
+    parser.add_argument("--false-alarms", type=parse_seeds, required=True, metavar="SEEDS")
     parser.add_argument("--circuits", type=int, default=None, help="circuits per depth")
     parser.add_argument("--controller", choices=variants.CONTROLLER_KINDS, default="it2")
     parser.add_argument("--noise", type=float, default=1.0, help="sensor noise scale")

@@ -1,0 +1,520 @@
+"""The false-alarm sweep on the wall clock, under CPU load: the service against ``rovapp sim``.
+
+``python -m rovapp.demo.fault_scenarios --false-alarms`` runs lockstep missions on a virtual
+clock, where a busy host changes nothing. This sweep runs what the vehicle runs: per seed,
+``rovapp sim`` (real time; seeded start pose and noise, as ``rovapp demo --seed``) and
+``rovapp run`` (the service, ``[app] start = "operator"``) on free loopback ports, optionally
+next to ``--load`` busy-loop processes at the harness's own nice level (0 when started plainly:
+the service's unit sets no ``Nice=``). It STARTs the mission over the status socket, as
+``rovapp mission start`` does, waits for the mission to end (finished, a latching failsafe, an
+abort) or the time limit, stops everything (the app first, also on Ctrl-C or SIGTERM; see
+:mod:`rovapp.demo.children`) and prints one markdown row per run.
+
+Every failsafe counts, also one that only paused the mission: the journal's ``failsafe``
+lines. The dead-thruster detector's margins are replayed from the run's recording
+(:mod:`rovapp.demo.run_journal`). That the load was real shows in three columns: the
+ATTITUDE arrival delay beyond its smallest (p50/p99/max, ms), the longest gap between two
+systemd watchdog pings (the control loop pings on its heartbeats; ``WatchdogSec=5s`` kills
+the service at 5 s), and the CPU share each busy loop, the app and the simulator got.
+
+Exit status: 0 when every run completed without a failsafe; 1 when any run raised a
+failsafe; 3 when none did but a run did not complete (time limit, a process that exited);
+2 on a bad config or arguments.
+"""
+
+from __future__ import annotations
+
+import argparse
+import itertools
+import os
+import signal
+import socket
+import sys
+import tempfile
+import time
+import tomllib
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, NoReturn
+
+from rovapp.bench.stack import bench_config, process_cpu_s, rovapp_argv
+from rovapp.commands.status import query_status
+from rovapp.config import load_config
+from rovapp.demo import variants
+from rovapp.demo.children import Children, Process
+from rovapp.demo.fault_scenarios import parse_seeds
+from rovapp.demo.run_journal import (
+    ArrivalJitter,
+    JournalFailsafe,
+    ThrusterMargins,
+    arrival_jitter,
+    journal_events,
+    journal_failsafes,
+    read_segments,
+    replay_thrusters,
+    run_started_at,
+)
+from rovapp.errors import ConfigError
+
+__all__ = [
+    "BUSY_LOOP",
+    "HEADER",
+    "Options",
+    "RunResult",
+    "exit_status",
+    "format_row",
+    "lifecycle_state",
+    "main",
+    "outcome",
+    "parse_args",
+    "run_seed",
+]
+
+#: One CPU-load process: a pure busy loop (it never sleeps, never yields the core by itself).
+BUSY_LOOP = "while True:\n    pass\n"
+#: What the app records for the analysis (the telemetry is ~40 messages a second).
+RECORDED_TOPICS = ["vehicle.telemetry", "safety.*", "mission.lifecycle"]
+#: Lifecycle states in which the run is over (``running`` and ``paused`` go on).
+ENDED = frozenset({"finished", "aborted", "failsafe", "pilot", "idle"})
+#: systemd's WatchdogSec in the shipped unit.
+WATCHDOG_S = 5.0
+_START_RETRY_S = 2.0
+
+HEADER = (
+    "| seed | load | result | mission wall s | circuits | failsafes | turn samples"
+    " | lowest yaw authority | longest roll s | ATTITUDE late p50/p99/max ms"
+    " | longest watchdog gap s | CPU: each load / app / sim |\n"
+    "|---|---|---|---|---|---|---|---|---|---|---|---|"
+)
+
+
+@dataclass
+class RunResult:
+    """One seed's run (a row of the table)."""
+
+    seed: int
+    load: int
+    result: str = "error"  # completed | failsafe ... | timeout | aborted: ... | error: ...
+    wall_s: float | None = None  # from START accepted to the end
+    circuits: str = "-"
+    failsafes: list[JournalFailsafe] = field(default_factory=list)
+    margins: ThrusterMargins | None = None
+    jitter: ArrivalJitter | None = None
+    watchdog_gap_s: float | None = None
+    load_cpu: list[float] = field(default_factory=list)  # each busy loop, share of one core
+    app_cpu: float | None = None
+    sim_cpu: float | None = None
+    notes: list[str] = field(default_factory=list)
+
+    @property
+    def raised(self) -> bool:
+        """A failsafe became active during the run."""
+        return bool(self.failsafes)
+
+    @property
+    def completed(self) -> bool:
+        """The mission finished by itself, every circuit done."""
+        return self.result == "completed"
+
+
+def _f(value: float | None, digits: int = 1) -> str:
+    return "-" if value is None else f"{value:.{digits}f}"
+
+
+def format_row(r: RunResult) -> str:
+    """``r`` as one markdown table row (see :data:`HEADER`)."""
+    kinds: dict[str, int] = {}
+    for f in r.failsafes:
+        kinds[f.fault] = kinds.get(f.fault, 0) + 1
+    fs = ", ".join(f"{k} {n}" for k, n in sorted(kinds.items())) or "none"
+    m = r.margins
+    authority = (
+        "-" if m is None or not m.lowest_authority < float("inf") else f"{m.lowest_authority:.3f}"
+    )
+    j = r.jitter
+    late = "-" if j is None else f"{j.p50_ms:.1f}/{j.p99_ms:.1f}/{j.max_ms:.0f}"
+    loads = "+".join(f"{c:.2f}" for c in r.load_cpu) or "none"
+    cells = [
+        str(r.seed),
+        str(r.load),
+        r.result.replace("|", "/"),
+        _f(r.wall_s),
+        r.circuits,
+        fs,
+        "-" if m is None else str(m.turn_samples),
+        authority,
+        "-" if m is None else f"{m.highest_roll_s:.2f}",
+        late,
+        _f(r.watchdog_gap_s),
+        f"{loads} / {_f(r.app_cpu, 2)} / {_f(r.sim_cpu, 2)}",
+    ]
+    return "| " + " | ".join(cells) + " |"
+
+
+class _Interrupted(KeyboardInterrupt):
+    """SIGTERM (or SIGHUP) to the harness: stop as on Ctrl-C."""
+
+
+def _on_signal(signum: int, _frame: object) -> NoReturn:
+    raise _Interrupted(signal.Signals(signum).name)
+
+
+def lifecycle_state(status_line: str) -> str:
+    """The lifecycle state a ``STATUS=`` line begins with (``""`` for none)."""
+    # STATUS= begins with the lifecycle state: "running: mode ...", "idle, waiting for START"
+    return status_line.split(":", 1)[0].split(",", 1)[0].strip()
+
+
+class _Notify:
+    """The fake NOTIFY_SOCKET: STATUS= lines and watchdog pings, as systemd would get them."""
+
+    def __init__(self, path: Path) -> None:
+        self.sock = socket.socket(socket.AF_UNIX, socket.SOCK_DGRAM)
+        self.sock.bind(str(path))
+        self.status = ""
+        self.pings: list[float] = []
+
+    def receive(self, timeout: float) -> bool:
+        """Take one datagram within ``timeout`` s (False if none came)."""
+        self.sock.settimeout(max(timeout, 0.01))
+        try:
+            data = self.sock.recv(65536)
+        except TimeoutError:
+            return False
+        for line in data.decode(errors="replace").splitlines():
+            key, _, value = line.partition("=")
+            if key == "STATUS":
+                self.status = value
+            elif key == "WATCHDOG" and value == "1":
+                self.pings.append(time.monotonic())
+        return True
+
+    def longest_ping_gap(self, since: float, until: float) -> float | None:
+        inside = [since, *(t for t in self.pings if since <= t <= until), until]
+        return max(b - a for a, b in itertools.pairwise(inside)) if self.pings else None
+
+    def close(self) -> None:
+        self.sock.close()
+
+
+def _cpu(procs: Sequence[Process]) -> list[float | None]:
+    return [process_cpu_s(p.pid) for p in procs]
+
+
+def _shares(before: list[float | None], after: list[float | None], dt: float) -> list[float]:
+    return [
+        (b - a) / dt
+        for a, b in zip(before, after, strict=True)
+        if a is not None and b is not None and dt > 0
+    ]
+
+
+def _alive(result: RunResult, procs: dict[str, Process]) -> bool:
+    for name, proc in procs.items():
+        code = proc.poll()
+        if code is not None:
+            result.result = f"error: {name} exited {code}"
+            return False
+    return True
+
+
+def _wait_idle(
+    notify: _Notify, procs: dict[str, Process], result: RunResult, limit_s: float
+) -> bool:
+    deadline = time.monotonic() + limit_s
+    while time.monotonic() < deadline:
+        notify.receive(deadline - time.monotonic())
+        if lifecycle_state(notify.status) == "idle":
+            return True
+        if not _alive(result, procs):
+            return False
+    result.result = f"error: not idle after {limit_s:g} s ({notify.status or 'no STATUS='})"
+    return False
+
+
+def _start(sock: Path, procs: dict[str, Process], result: RunResult, limit_s: float) -> bool:
+    """START over the status socket, retried while refused (sensors not yet healthy)."""
+    deadline = time.monotonic() + limit_s
+    reasons: list[str] = []
+    while time.monotonic() < deadline and _alive(result, procs):
+        try:
+            answer = query_status(sock, 15.0, {"request": "command", "command": "start"})
+        except (OSError, ValueError) as exc:  # the socket not there yet, or a torn answer
+            answer = {"error": str(exc)}
+        if answer.get("accepted"):
+            return True
+        reasons = [str(r) for r in answer.get("reasons") or [answer.get("error", "?")]]
+        time.sleep(_START_RETRY_S)  # a script's retry, not a test; the app is untouched
+    if result.result == "error":
+        result.result = "error: START refused: " + "; ".join(reasons)
+    return False
+
+
+def _mission_end(
+    notify: _Notify, procs: dict[str, Process], result: RunResult, limit_s: float
+) -> str | None:
+    """Wait for an end state; ``None`` on the time limit or a process that exited."""
+    deadline = time.monotonic() + limit_s
+    under_way = False  # the STATUS= of the START itself may still be on its way
+    while time.monotonic() < deadline:
+        if not notify.receive(min(1.0, deadline - time.monotonic())):
+            if not _alive(result, procs):
+                return None
+            continue
+        state = lifecycle_state(notify.status)
+        under_way = under_way or state in ("running", "paused")
+        if under_way and state in ENDED:
+            return state
+        if not _alive(result, procs):
+            return None
+    result.result = f"timeout ({limit_s:g} s, {lifecycle_state(notify.status) or '?'})"
+    return None
+
+
+def outcome(state: str, answer: dict[str, Any]) -> str:
+    """The result column: ``completed``, the latching failsafe, or the end state and why."""
+    mission = answer.get("mission") or {}
+    life = answer.get("lifecycle") or {}
+    if state == "finished" and not mission.get("aborted"):
+        return "completed"
+    if state == "failsafe":
+        last = answer.get("last_failsafe") or {}
+        return f"failsafe {last.get('fault')}:{last.get('source')} ({last.get('detail', '')})"
+    return f"{state}: {mission.get('reason') or life.get('reason') or '?'}"
+
+
+@dataclass(frozen=True)
+class Options:
+    """What every run of the sweep shares."""
+
+    config: Path
+    load: int
+    circuits: int | None
+    time_limit_s: float
+    startup_s: float
+    record: bool
+
+
+def _overrides(seed: int, opts: Options, directory: Path) -> dict[str, Any]:
+    data = tomllib.loads(opts.config.read_text(encoding="utf-8"))
+    more: dict[str, Any] = variants.start_overrides(seed, data) | {"app.start": "operator"}
+    if opts.circuits is not None:
+        more["mission.circuits_per_depth"] = opts.circuits
+    if opts.record:
+        more["ops.recording.enabled"] = True
+        more["ops.recording.directory"] = str(directory / "recording")
+        more["ops.recording.topics"] = RECORDED_TOPICS
+    return more
+
+
+def run_seed(seed: int, opts: Options, directory: Path) -> RunResult:
+    """One whole run in ``directory`` (config, logs and recording stay there)."""
+    result = RunResult(seed, opts.load)
+    config = bench_config(opts.config, directory, _overrides(seed, opts, directory))
+    notify = _Notify(directory / "notify.sock")
+    env = {
+        **os.environ,
+        "NOTIFY_SOCKET": str(directory / "notify.sock"),
+        "WATCHDOG_USEC": str(int(WATCHDOG_S * 1e6)),
+        "RUNTIME_DIRECTORY": str(directory / "run"),
+    }
+    t0 = t1 = 0.0
+    try:
+        with (
+            Children() as children,
+            (directory / "sim.log").open("wb") as sim_log,
+            (directory / "app.log").open("wb") as app_log,
+        ):
+            busy = [
+                children.start(f"load{i}", [sys.executable, "-c", BUSY_LOOP])
+                for i in range(opts.load)
+            ]
+            sim = children.start(
+                "sim", rovapp_argv("sim", "--config", str(config)), stdout=sim_log, stderr=sim_log
+            )
+            app = children.start(
+                "app", rovapp_argv("run", "--config", str(config)), stderr=app_log, env=env
+            )
+            procs = {"sim": sim, "app": app}
+            sock = directory / "status.sock"
+            if _wait_idle(notify, procs, result, opts.startup_s) and _start(
+                sock, procs, result, opts.startup_s
+            ):
+                watched = [*busy, app, sim]
+                cpu0, t0 = _cpu(watched), time.monotonic()
+                state = _mission_end(notify, procs, result, opts.time_limit_s)
+                cpu1, t1 = _cpu(watched), time.monotonic()
+                result.wall_s = t1 - t0
+                shares = _shares(cpu0, cpu1, t1 - t0)
+                if len(shares) == len(watched):
+                    result.load_cpu, result.app_cpu, result.sim_cpu = shares[:-2], *shares[-2:]
+                answer = query_status(sock, 5.0)
+                mission = answer.get("mission") or {}
+                result.circuits = (
+                    f"{mission.get('circuits_completed')}/{mission.get('circuits_planned')}"
+                )
+                if state is not None:
+                    result.result = outcome(state, answer)
+                result.watchdog_gap_s = notify.longest_ping_gap(t0, t1)
+        result.notes += [
+            f"{s.name} {s.how} ({s.returncode})" for s in children.stopped if s.how == "killed"
+        ]
+    finally:
+        notify.close()
+    _analyse(result, directory, config, opts)
+    return result
+
+
+def _analyse(result: RunResult, directory: Path, config: Path, opts: Options) -> None:
+    lines = (directory / "app.log").read_text(encoding="utf-8", errors="replace").splitlines()
+    events = journal_events(lines)
+    result.failsafes = journal_failsafes(events)
+    for e in events:
+        if e.get("event") == "recording_stopped" and (e.get("dropped") or e.get("bus_dropped")):
+            result.notes.append(f"recording dropped {e.get('dropped')}+{e.get('bus_dropped')}")
+    if not opts.record:
+        return
+    messages = read_segments(directory / "recording")
+    since = run_started_at(messages)
+    if since is None:
+        return
+    thrusters = load_config(config).root.safety.thrusters
+    if thrusters.enabled:
+        result.margins = replay_thrusters(messages, thrusters, since)
+        fired = [f for f in result.failsafes if f.fault == "thruster_fault"]
+        replayed = result.margins.detected
+        if bool(fired) != (replayed is not None) or (
+            fired and replayed is not None and fired[0].detail != replayed[1]
+        ):
+            result.notes.append(f"replay disagrees: journal {fired[:1]}, replay {replayed}")
+    result.jitter = arrival_jitter(messages, since)
+
+
+def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
+    """The command line (see ``--help``)."""
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+    parser = argparse.ArgumentParser(
+        prog="python -m rovapp.demo.loaded_false_alarms",
+        description=(
+            "Fault-free missions of the service (rovapp run) against rovapp sim in real time, "
+            "optionally next to busy-loop processes: one row per seed with the result, the "
+            "failsafes raised, the dead-thruster detector's margins and the measured timing "
+            "jitter. Exit 0: every run completed without a failsafe; 1: a failsafe; 3: no "
+            "failsafe but a run did not complete; 2: bad arguments or config."
+        ),
+    )
+    parser.add_argument(
+        "--seeds",
+        type=parse_seeds,
+        required=True,
+        metavar="SEEDS",
+        help="start seeds: 0-5 or 1,4,7",
+    )
+    parser.add_argument(
+        "--load",
+        type=int,
+        default=cores or 1,
+        metavar="N",
+        help=f"busy-loop processes, at this harness's nice level (default: one per core, {cores})",
+    )
+    parser.add_argument(
+        "--circuits",
+        type=int,
+        default=1,
+        metavar="K",
+        help="[mission] circuits_per_depth (default 1: the shortest mission the config allows)",
+    )
+    parser.add_argument(
+        "--time-limit",
+        type=float,
+        default=900.0,
+        metavar="S",
+        help="give up on a mission after S wall seconds (default 900)",
+    )
+    parser.add_argument(
+        "--startup-limit",
+        type=float,
+        default=120.0,
+        metavar="S",
+        help="give up on a start-up (idle, START accepted) after S seconds (default 120)",
+    )
+    parser.add_argument(
+        "--no-recording",
+        action="store_true",
+        help="do not record (no margins, no jitter; the app does a little less)",
+    )
+    parser.add_argument(
+        "--keep",
+        type=Path,
+        default=None,
+        metavar="DIR",
+        help="keep each run's config, logs and recording in DIR/seed-N",
+    )
+    parser.add_argument("--config", type=Path, default=Path("config.toml"))
+    args = parser.parse_args(argv)
+    if args.load < 0 or args.circuits < 1 or args.time_limit <= 0 or args.startup_limit <= 0:
+        parser.error("--load must be >= 0, --circuits >= 1, the limits > 0")
+    return args
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the sweep; print the table row by row and a summary (exit status: module doc)."""
+    args = parse_args(argv)
+    try:
+        load_config(args.config)
+    except ConfigError as exc:
+        print(f"rovapp: error: {exc}", file=sys.stderr)
+        return 2
+    opts = Options(
+        args.config.resolve(),
+        args.load,
+        args.circuits,
+        args.time_limit,
+        args.startup_limit,
+        not args.no_recording,
+    )
+    for sig in (signal.SIGTERM, signal.SIGHUP):
+        signal.signal(sig, _on_signal)
+    print(
+        f"nice {os.getpriority(os.PRIO_PROCESS, 0)}, {len(args.seeds)} seeds, load {args.load}",
+        flush=True,
+    )
+    print(HEADER, flush=True)
+    results: list[RunResult] = []
+    try:
+        for seed in args.seeds:
+            if args.keep is not None:
+                directory = args.keep / f"seed-{seed}"
+                directory.mkdir(parents=True, exist_ok=True)
+                results.append(run_seed(seed, opts, directory.resolve()))
+            else:
+                with tempfile.TemporaryDirectory(prefix="rovapp-load-") as tmp:
+                    results.append(run_seed(seed, opts, Path(tmp)))
+            print(format_row(results[-1]), flush=True)
+            for note in results[-1].notes:
+                print(f"  seed {seed}: {note}", flush=True)
+    except KeyboardInterrupt:
+        print(
+            f"interrupted after {len(results)} runs; every child process was stopped",
+            file=sys.stderr,
+        )
+        return 130
+    raised = [r.seed for r in results if r.raised]
+    incomplete = [r.seed for r in results if not r.completed]
+    print(
+        f"{len(results)} runs, load {args.load}: failsafes in seeds {raised or 'none'};"
+        f" not completed: {incomplete or 'none'}"
+    )
+    return exit_status(results)
+
+
+def exit_status(results: Sequence[RunResult]) -> int:
+    """1 if any run raised a failsafe, else 3 if any did not complete, else 0."""
+    if any(r.raised for r in results):
+        return 1
+    return 0 if all(r.completed for r in results) else 3
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,172 @@
+"""What a service run left behind, read back: its journal (JSON log lines) and its recording.
+
+Used by the wall-clock false-alarm sweep (:mod:`rovapp.demo.loaded_false_alarms`):
+
+* :func:`journal_failsafes` — every failsafe that became active, from the ``failsafe`` lines;
+* :func:`replay_thrusters` — the dead-thruster detector's margins (turn samples, lowest median
+  yaw authority, longest roll count). The supervisor keeps them (``ThrusterWatch``) but
+  publishes them nowhere, neither in ``rovapp status`` nor in the journal, so they are
+  recomputed: the recorded ``vehicle.telemetry`` (ATTITUDE and SERVO_OUTPUT_RAW, with the
+  app's own arrival stamps) is fed, in recorded order, to a fresh ``ThrusterWatch`` from the
+  run's START on — exactly what ``SafetySupervisor._drain`` feeds it (keep the two in step);
+* :func:`arrival_jitter` — how late the autopilot's ATTITUDE reached the app: its arrival
+  stamp against the autopilot's own ``time_boot_ms``, beyond the smallest such delay. On an
+  idle host this is about a millisecond; CPU load shows here first, and it is what the
+  detector's stamps carry.
+"""
+
+from __future__ import annotations
+
+import itertools
+import json
+import math
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from rovapp.messages import LifecycleStatus, MavlinkTelemetry
+from rovapp.ops.replay import RecordedMessage, read_recording
+from rovapp.safety.config import ThrusterWatchConfig
+from rovapp.safety.thrusters import ThrusterWatch
+
+__all__ = [
+    "ArrivalJitter",
+    "JournalFailsafe",
+    "ThrusterMargins",
+    "arrival_jitter",
+    "journal_events",
+    "journal_failsafes",
+    "read_segments",
+    "replay_thrusters",
+    "run_started_at",
+]
+
+
+@dataclass(frozen=True)
+class JournalFailsafe:
+    """One failsafe activation as the journal has it."""
+
+    fault: str
+    source: str
+    reaction: str
+    detail: str
+
+    def __str__(self) -> str:
+        return f"{self.fault}:{self.source} ({self.detail})" if self.detail else self.fault
+
+
+@dataclass(frozen=True)
+class ThrusterMargins:
+    """How close the dead-thruster detector came to firing (``ThrusterWatch``'s margins).
+
+    ``lowest_authority`` is ``inf`` when no median was formed (fewer than ``yaw_samples``
+    turn samples); ``detected`` is what the replayed watch reported, if it fired.
+    """
+
+    turn_samples: int
+    lowest_authority: float
+    highest_roll_s: float
+    detected: tuple[str, str] | None
+
+
+@dataclass(frozen=True)
+class ArrivalJitter:
+    """ATTITUDE arrival delay beyond the smallest one (ms) and the longest arrival gap (s)."""
+
+    samples: int
+    p50_ms: float
+    p99_ms: float
+    max_ms: float
+    longest_gap_s: float
+
+
+def journal_events(lines: Iterable[str]) -> list[dict[str, Any]]:
+    """The JSON log lines of ``lines`` (anything else, e.g. a traceback, is skipped)."""
+    out = []
+    for line in lines:
+        if not line.startswith("{"):
+            continue
+        try:
+            event = json.loads(line)
+        except json.JSONDecodeError:
+            continue
+        if isinstance(event, dict):
+            out.append(event)
+    return out
+
+
+def journal_failsafes(events: Iterable[dict[str, Any]]) -> list[JournalFailsafe]:
+    """Every failsafe that became active (``failsafe`` lines with ``active`` true), in order."""
+    return [
+        JournalFailsafe(
+            str(e.get("fault", "?")),
+            str(e.get("source", "")),
+            str(e.get("reaction", "")),
+            str(e.get("detail", "")),
+        )
+        for e in events
+        if e.get("event") == "failsafe" and e.get("active") is True
+    ]
+
+
+def read_segments(directory: Path) -> list[RecordedMessage]:
+    """Every message of the finished segments (``*.mcap``) in ``directory``, in order."""
+    return list(read_recording(sorted(directory.glob("*.mcap"))))
+
+
+def run_started_at(messages: Iterable[RecordedMessage]) -> float | None:
+    """When the first run started: the ``since`` of the first recorded ``running`` state."""
+    for m in messages:
+        if isinstance(m.message, LifecycleStatus) and m.message.state == "running":
+            return m.message.since
+    return None
+
+
+def _telemetry(
+    messages: Iterable[RecordedMessage], since: float, name: str
+) -> Iterable[MavlinkTelemetry]:
+    for m in messages:
+        msg = m.message
+        if isinstance(msg, MavlinkTelemetry) and msg.name == name and msg.stamp >= since:
+            yield msg
+
+
+def replay_thrusters(
+    messages: Sequence[RecordedMessage], config: ThrusterWatchConfig, since: float
+) -> ThrusterMargins:
+    """Feed the telemetry from ``since`` (the START) to a fresh ``ThrusterWatch``; its margins."""
+    watch = ThrusterWatch(config)
+    for m in messages:
+        msg = m.message
+        if not isinstance(msg, MavlinkTelemetry) or msg.stamp < since:
+            continue
+        if msg.name == "ATTITUDE":
+            watch.offer_attitude(msg.fields, msg.stamp)
+        elif msg.name == "SERVO_OUTPUT_RAW":
+            watch.offer_servo(msg.fields, msg.stamp)
+    return ThrusterMargins(
+        watch.turn_samples, watch.lowest_authority, watch.highest_roll_s, watch.fault()
+    )
+
+
+def _quantile(ordered: Sequence[float], q: float) -> float:
+    return ordered[min(len(ordered) - 1, max(0, math.ceil(q * len(ordered)) - 1))]
+
+
+def arrival_jitter(messages: Sequence[RecordedMessage], since: float) -> ArrivalJitter | None:
+    """ATTITUDE's arrival delay spread from ``since`` on; ``None`` without two of them."""
+    stamps: list[float] = []
+    delays: list[float] = []
+    for msg in _telemetry(messages, since, "ATTITUDE"):
+        boot_ms = msg.fields.get("time_boot_ms")
+        if boot_ms is None or not math.isfinite(boot_ms):
+            continue
+        stamps.append(msg.stamp)
+        delays.append(msg.stamp - boot_ms / 1000.0)
+    if len(delays) < 2:
+        return None
+    floor = min(delays)
+    late = sorted((d - floor) * 1000.0 for d in delays)
+    gap = max(b - a for a, b in itertools.pairwise(stamps))
+    return ArrivalJitter(len(late), _quantile(late, 0.5), _quantile(late, 0.99), late[-1], gap)
