@@ -25,29 +25,27 @@ failsafe; 3 when none did but a run did not complete (time limit, a process that
 from __future__ import annotations
 
 import argparse
-import itertools
 import os
 import signal
-import socket
+import subprocess
 import sys
 import tempfile
 import time
 import tomllib
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, NoReturn
 
+from rovapp import __version__
 from rovapp.bench.stack import bench_config, process_cpu_s, rovapp_argv
 from rovapp.commands.status import query_status
 from rovapp.config import load_config
 from rovapp.demo import variants
 from rovapp.demo.children import Children, Process
 from rovapp.demo.fault_scenarios import parse_seeds
+from rovapp.demo.load_rows import HEADER, RunResult, exit_status, format_row, outcome
 from rovapp.demo.run_journal import (
-    ArrivalJitter,
-    JournalFailsafe,
-    ThrusterMargins,
     arrival_jitter,
     journal_events,
     journal_failsafes,
@@ -55,21 +53,15 @@ from rovapp.demo.run_journal import (
     replay_thrusters,
     run_started_at,
 )
+from rovapp.demo.service_watch import (
+    NotifyListener,
+    host_busy_share,
+    host_cpu_ticks,
+    lifecycle_state,
+)
 from rovapp.errors import ConfigError
 
-__all__ = [
-    "BUSY_LOOP",
-    "HEADER",
-    "Options",
-    "RunResult",
-    "exit_status",
-    "format_row",
-    "lifecycle_state",
-    "main",
-    "outcome",
-    "parse_args",
-    "run_seed",
-]
+__all__ = ["BUSY_LOOP", "RECORDED_TOPICS", "Options", "main", "parse_args", "run_seed"]
 
 #: One CPU-load process: a pure busy loop (it never sleeps, never yields the core by itself).
 BUSY_LOOP = "while True:\n    pass\n"
@@ -80,76 +72,7 @@ ENDED = frozenset({"finished", "aborted", "failsafe", "pilot", "idle"})
 #: systemd's WatchdogSec in the shipped unit.
 WATCHDOG_S = 5.0
 _START_RETRY_S = 2.0
-
-HEADER = (
-    "| seed | load | result | mission wall s | circuits | failsafes | turn samples"
-    " | lowest yaw authority | longest roll s | ATTITUDE late p50/p99/max ms"
-    " | longest watchdog gap s | CPU: each load / app / sim |\n"
-    "|---|---|---|---|---|---|---|---|---|---|---|---|"
-)
-
-
-@dataclass
-class RunResult:
-    """One seed's run (a row of the table)."""
-
-    seed: int
-    load: int
-    result: str = "error"  # completed | failsafe ... | timeout | aborted: ... | error: ...
-    wall_s: float | None = None  # from START accepted to the end
-    circuits: str = "-"
-    failsafes: list[JournalFailsafe] = field(default_factory=list)
-    margins: ThrusterMargins | None = None
-    jitter: ArrivalJitter | None = None
-    watchdog_gap_s: float | None = None
-    load_cpu: list[float] = field(default_factory=list)  # each busy loop, share of one core
-    app_cpu: float | None = None
-    sim_cpu: float | None = None
-    notes: list[str] = field(default_factory=list)
-
-    @property
-    def raised(self) -> bool:
-        """A failsafe became active during the run."""
-        return bool(self.failsafes)
-
-    @property
-    def completed(self) -> bool:
-        """The mission finished by itself, every circuit done."""
-        return self.result == "completed"
-
-
-def _f(value: float | None, digits: int = 1) -> str:
-    return "-" if value is None else f"{value:.{digits}f}"
-
-
-def format_row(r: RunResult) -> str:
-    """``r`` as one markdown table row (see :data:`HEADER`)."""
-    kinds: dict[str, int] = {}
-    for f in r.failsafes:
-        kinds[f.fault] = kinds.get(f.fault, 0) + 1
-    fs = ", ".join(f"{k} {n}" for k, n in sorted(kinds.items())) or "none"
-    m = r.margins
-    authority = (
-        "-" if m is None or not m.lowest_authority < float("inf") else f"{m.lowest_authority:.3f}"
-    )
-    j = r.jitter
-    late = "-" if j is None else f"{j.p50_ms:.1f}/{j.p99_ms:.1f}/{j.max_ms:.0f}"
-    loads = "+".join(f"{c:.2f}" for c in r.load_cpu) or "none"
-    cells = [
-        str(r.seed),
-        str(r.load),
-        r.result.replace("|", "/"),
-        _f(r.wall_s),
-        r.circuits,
-        fs,
-        "-" if m is None else str(m.turn_samples),
-        authority,
-        "-" if m is None else f"{m.highest_roll_s:.2f}",
-        late,
-        _f(r.watchdog_gap_s),
-        f"{loads} / {_f(r.app_cpu, 2)} / {_f(r.sim_cpu, 2)}",
-    ]
-    return "| " + " | ".join(cells) + " |"
+_SOCKET_PATH_MAX = 100  # sun_path holds 108 bytes on Linux, 104 elsewhere
 
 
 class _Interrupted(KeyboardInterrupt):
@@ -158,44 +81,6 @@ class _Interrupted(KeyboardInterrupt):
 
 def _on_signal(signum: int, _frame: object) -> NoReturn:
     raise _Interrupted(signal.Signals(signum).name)
-
-
-def lifecycle_state(status_line: str) -> str:
-    """The lifecycle state a ``STATUS=`` line begins with (``""`` for none)."""
-    # STATUS= begins with the lifecycle state: "running: mode ...", "idle, waiting for START"
-    return status_line.split(":", 1)[0].split(",", 1)[0].strip()
-
-
-class _Notify:
-    """The fake NOTIFY_SOCKET: STATUS= lines and watchdog pings, as systemd would get them."""
-
-    def __init__(self, path: Path) -> None:
-        self.sock = socket.socket(socket.AF_UNIX, socket.SOCK_DGRAM)
-        self.sock.bind(str(path))
-        self.status = ""
-        self.pings: list[float] = []
-
-    def receive(self, timeout: float) -> bool:
-        """Take one datagram within ``timeout`` s (False if none came)."""
-        self.sock.settimeout(max(timeout, 0.01))
-        try:
-            data = self.sock.recv(65536)
-        except TimeoutError:
-            return False
-        for line in data.decode(errors="replace").splitlines():
-            key, _, value = line.partition("=")
-            if key == "STATUS":
-                self.status = value
-            elif key == "WATCHDOG" and value == "1":
-                self.pings.append(time.monotonic())
-        return True
-
-    def longest_ping_gap(self, since: float, until: float) -> float | None:
-        inside = [since, *(t for t in self.pings if since <= t <= until), until]
-        return max(b - a for a, b in itertools.pairwise(inside)) if self.pings else None
-
-    def close(self) -> None:
-        self.sock.close()
 
 
 def _cpu(procs: Sequence[Process]) -> list[float | None]:
@@ -220,7 +105,7 @@ def _alive(result: RunResult, procs: dict[str, Process]) -> bool:
 
 
 def _wait_idle(
-    notify: _Notify, procs: dict[str, Process], result: RunResult, limit_s: float
+    notify: NotifyListener, procs: dict[str, Process], result: RunResult, limit_s: float
 ) -> bool:
     deadline = time.monotonic() + limit_s
     while time.monotonic() < deadline:
@@ -252,7 +137,7 @@ def _start(sock: Path, procs: dict[str, Process], result: RunResult, limit_s: fl
 
 
 def _mission_end(
-    notify: _Notify, procs: dict[str, Process], result: RunResult, limit_s: float
+    notify: NotifyListener, procs: dict[str, Process], result: RunResult, limit_s: float
 ) -> str | None:
     """Wait for an end state; ``None`` on the time limit or a process that exited."""
     deadline = time.monotonic() + limit_s
@@ -270,18 +155,6 @@ def _mission_end(
             return None
     result.result = f"timeout ({limit_s:g} s, {lifecycle_state(notify.status) or '?'})"
     return None
-
-
-def outcome(state: str, answer: dict[str, Any]) -> str:
-    """The result column: ``completed``, the latching failsafe, or the end state and why."""
-    mission = answer.get("mission") or {}
-    life = answer.get("lifecycle") or {}
-    if state == "finished" and not mission.get("aborted"):
-        return "completed"
-    if state == "failsafe":
-        last = answer.get("last_failsafe") or {}
-        return f"failsafe {last.get('fault')}:{last.get('source')} ({last.get('detail', '')})"
-    return f"{state}: {mission.get('reason') or life.get('reason') or '?'}"
 
 
 @dataclass(frozen=True)
@@ -311,15 +184,17 @@ def _overrides(seed: int, opts: Options, directory: Path) -> dict[str, Any]:
 def run_seed(seed: int, opts: Options, directory: Path) -> RunResult:
     """One whole run in ``directory`` (config, logs and recording stay there)."""
     result = RunResult(seed, opts.load)
+    recording = directory / "recording"
+    for old in [*recording.glob("*.mcap"), *recording.glob("*.mcap.part")]:
+        old.unlink()  # a kept directory run again: only this run's segments count
     config = bench_config(opts.config, directory, _overrides(seed, opts, directory))
-    notify = _Notify(directory / "notify.sock")
+    notify = NotifyListener(directory / "notify.sock")
     env = {
         **os.environ,
         "NOTIFY_SOCKET": str(directory / "notify.sock"),
         "WATCHDOG_USEC": str(int(WATCHDOG_S * 1e6)),
         "RUNTIME_DIRECTORY": str(directory / "run"),
     }
-    t0 = t1 = 0.0
     try:
         with (
             Children() as children,
@@ -342,14 +217,18 @@ def run_seed(seed: int, opts: Options, directory: Path) -> RunResult:
                 sock, procs, result, opts.startup_s
             ):
                 watched = [*busy, app, sim]
-                cpu0, t0 = _cpu(watched), time.monotonic()
+                cpu0, host0, t0 = _cpu(watched), host_cpu_ticks(), time.monotonic()
                 state = _mission_end(notify, procs, result, opts.time_limit_s)
-                cpu1, t1 = _cpu(watched), time.monotonic()
+                cpu1, host1, t1 = _cpu(watched), host_cpu_ticks(), time.monotonic()
+                result.host_busy = host_busy_share(host0, host1)
                 result.wall_s = t1 - t0
                 shares = _shares(cpu0, cpu1, t1 - t0)
                 if len(shares) == len(watched):
                     result.load_cpu, result.app_cpu, result.sim_cpu = shares[:-2], *shares[-2:]
-                answer = query_status(sock, 5.0)
+                try:
+                    answer = query_status(sock, 5.0)
+                except (OSError, ValueError):  # the app is gone: _alive said so
+                    answer = {}
                 mission = answer.get("mission") or {}
                 result.circuits = (
                     f"{mission.get('circuits_completed')}/{mission.get('circuits_planned')}"
@@ -458,6 +337,28 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     return args
 
 
+def code_version() -> str:
+    """The code the children run: ``git describe`` of this checkout, else the version.
+
+    The installed distribution's version can name another checkout (an editable install
+    used through ``PYTHONPATH``), so the checkout is asked first.
+    """
+    root = Path(__file__).resolve().parents[2]
+    try:
+        done = subprocess.run(
+            ["git", "-C", str(root), "describe", "--always", "--dirty"],
+            capture_output=True,
+            text=True,
+            timeout=10,
+            check=False,
+        )
+    except OSError:
+        done = None
+    if done is not None and done.returncode == 0 and done.stdout.strip():
+        return f"git {done.stdout.strip()}"
+    return __version__
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the sweep; print the table row by row and a summary (exit status: module doc)."""
     args = parse_args(argv)
@@ -466,6 +367,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     except ConfigError as exc:
         print(f"rovapp: error: {exc}", file=sys.stderr)
         return 2
+    if args.keep is not None:
+        longest = args.keep.resolve() / f"seed-{max(args.seeds)}" / "status.sock"
+        if len(str(longest)) > _SOCKET_PATH_MAX:
+            print(f"rovapp: error: --keep {args.keep}: too deep for a unix socket", file=sys.stderr)
+            return 2
     opts = Options(
         args.config.resolve(),
         args.load,
@@ -477,7 +383,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     for sig in (signal.SIGTERM, signal.SIGHUP):
         signal.signal(sig, _on_signal)
     print(
-        f"nice {os.getpriority(os.PRIO_PROCESS, 0)}, {len(args.seeds)} seeds, load {args.load}",
+        f"rovapp {code_version()}, {os.cpu_count()} cores, nice"
+        f" {os.getpriority(os.PRIO_PROCESS, 0)}, {len(args.seeds)} seeds, load {args.load},"
+        f" {args.circuits} circuit(s) per depth",
         flush=True,
     )
     print(HEADER, flush=True)
@@ -507,13 +415,6 @@ def main(argv: Sequence[str] | None = None) -> int:
         f" not completed: {incomplete or 'none'}"
     )
     return exit_status(results)
-
-
-def exit_status(results: Sequence[RunResult]) -> int:
-    """1 if any run raised a failsafe, else 3 if any did not complete, else 0."""
-    if any(r.raised for r in results):
-        return 1
-    return 0 if all(r.completed for r in results) else 3
 
 
 if __name__ == "__main__":

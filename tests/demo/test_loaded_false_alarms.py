@@ -10,13 +10,16 @@ import json
 import math
 import os
 import signal
+import socket
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
 
+from rovapp.demo import load_rows as rows
 from rovapp.demo import loaded_false_alarms as lfa
+from rovapp.demo import service_watch as watch
 from rovapp.demo.children import Children
 from rovapp.demo.run_journal import (
     ArrivalJitter,
@@ -77,7 +80,7 @@ def _cells(line: str) -> list[str]:
 
 
 def test_a_row_has_every_column_of_the_header() -> None:
-    r = lfa.RunResult(
+    r = rows.RunResult(
         3,
         2,
         result="failsafe thruster_fault:horizontal (yaw authority 0.87 of nominal)",
@@ -94,9 +97,10 @@ def test_a_row_has_every_column_of_the_header() -> None:
         load_cpu=[0.81, 0.79],
         app_cpu=0.2,
         sim_cpu=0.3,
+        host_busy=0.996,
     )
-    header = _cells(lfa.HEADER.splitlines()[0])
-    assert _cells(lfa.format_row(r)) == [
+    header = _cells(rows.HEADER.splitlines()[0])
+    assert _cells(rows.format_row(r)) == [
         "3",
         "2",
         "failsafe thruster_fault:horizontal (yaw authority 0.87 of nominal)",
@@ -109,27 +113,42 @@ def test_a_row_has_every_column_of_the_header() -> None:
         "1.2/38.9/212",
         "2.6",
         "0.81+0.79 / 0.20 / 0.30",
+        "100 %",
     ]
-    assert len(header) == len(_cells(lfa.format_row(r)))
+    assert len(header) == len(_cells(rows.format_row(r)))
     assert r.raised and not r.completed
 
 
 def test_a_run_that_never_started_still_makes_a_row() -> None:
-    r = lfa.RunResult(0, 0, result="error: app exited 2 | see app.log")
-    cells = _cells(lfa.format_row(r))
+    r = rows.RunResult(0, 0, result="error: app exited 2 | see app.log")
+    cells = _cells(rows.format_row(r))
     assert cells[2] == "error: app exited 2 / see app.log"  # a '|' would split the cell
     assert cells[5:9] == ["none", "-", "-", "-"]
-    assert cells[11] == "none / - / -"
+    assert cells[11:] == ["none / - / -", "-"]
     assert not r.raised and not r.completed
 
 
 def test_exit_status_a_failsafe_beats_an_incomplete_run() -> None:
-    done = lfa.RunResult(0, 2, result="completed")
-    late = lfa.RunResult(1, 2, result="timeout (900 s, running)")
-    fired = lfa.RunResult(2, 2, result="completed", failsafes=[JournalFailsafe("leak", "", "", "")])
-    assert lfa.exit_status([done, done]) == 0
-    assert lfa.exit_status([done, late]) == 3
-    assert lfa.exit_status([late, fired]) == 1
+    done = rows.RunResult(0, 2, result="completed")
+    late = rows.RunResult(1, 2, result="timeout (900 s, running)")
+    fired = rows.RunResult(
+        2, 2, result="completed", failsafes=[JournalFailsafe("leak", "", "", "")]
+    )
+    assert rows.exit_status([done, done]) == 0
+    assert rows.exit_status([done, late]) == 3
+    assert rows.exit_status([late, fired]) == 1
+
+
+def test_host_busy_share_from_proc_stat(tmp_path: Path) -> None:
+    stat = tmp_path / "stat"
+    stat.write_text("cpu  100 0 50 800 50 0 0 0 0 0\ncpu0 1 2 3\n", encoding="ascii")
+    before = watch.host_cpu_ticks(stat)
+    assert before == (150, 1000)
+    stat.write_text("cpu  250 10 90 850 50 0 0 0 0 0\n", encoding="ascii")
+    after = watch.host_cpu_ticks(stat)
+    assert watch.host_busy_share(before, after) == pytest.approx(200 / 250)
+    assert watch.host_busy_share(after, after) is None
+    assert watch.host_cpu_ticks(tmp_path / "none") is None
 
 
 @pytest.mark.parametrize(
@@ -143,19 +162,39 @@ def test_exit_status_a_failsafe_beats_an_incomplete_run() -> None:
     ],
 )
 def test_the_lifecycle_state_is_read_off_the_status_line(line: str, state: str) -> None:
-    assert lfa.lifecycle_state(line) == state
+    assert watch.lifecycle_state(line) == state
 
 
 def test_the_outcome_names_the_latching_failsafe_or_the_end_reason() -> None:
     fine = {"mission": {"aborted": False}}
-    assert lfa.outcome("finished", fine) == "completed"
+    assert rows.outcome("finished", fine) == "completed"
     last = {"fault": "thruster_fault", "source": "horizontal", "detail": "yaw authority 0.87"}
     answer = {"mission": {"aborted": True}, "last_failsafe": last}
-    assert lfa.outcome("failsafe", answer) == (
+    assert rows.outcome("failsafe", answer) == (
         "failsafe thruster_fault:horizontal (yaw authority 0.87)"
     )
     timeout = {"mission": {"aborted": True, "reason": "timeout: wall"}}
-    assert lfa.outcome("finished", timeout) == "finished: timeout: wall"
+    assert rows.outcome("finished", timeout) == "finished: timeout: wall"
+
+
+def test_the_notify_listener_reads_status_lines_and_watchdog_pings(tmp_path: Path) -> None:
+    path = tmp_path / "notify.sock"
+    path.write_bytes(b"")  # a regular file is not replaced ...
+    with pytest.raises(OSError, match="in use"):
+        watch.NotifyListener(path)
+    path.unlink()
+    watch.NotifyListener(path).close()  # ... a socket left by an earlier run is
+    listener = watch.NotifyListener(path)
+    with socket.socket(socket.AF_UNIX, socket.SOCK_DGRAM) as app:
+        app.sendto(b"READY=1\nSTATUS=idle, waiting for START: mode MANUAL", str(path))
+        app.sendto(b"WATCHDOG=1", str(path))
+        assert listener.receive(5.0)
+        assert watch.lifecycle_state(listener.status) == "idle"
+        assert listener.receive(5.0)
+    assert len(listener.pings) == 1
+    t = listener.pings[0]
+    assert listener.longest_ping_gap(t - 1.0, t + 3.0) == pytest.approx(3.0)
+    listener.close()
 
 
 # -- the journal and the recording ------------------------------------------------------------
