@@ -13,13 +13,8 @@ import tomllib
 from pathlib import Path
 from typing import Any
 
-from rovapp.demo.fault_scenarios import (
-    SCENARIOS,
-    ScenarioResult,
-    format_table,
-    run_scenario,
-    scenario,
-)
+from rovapp.demo.failsafe_doc import format_table, write_table
+from rovapp.demo.fault_scenarios import SCENARIOS, ScenarioResult, run_scenario, scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -46,12 +41,11 @@ def main(names: list[str], out: Path) -> int:
     """Run, then write the table (all scenarios) or print it (a selection)."""
     data = tomllib.loads((ROOT / "config.toml").read_text(encoding="utf-8"))
     results = asyncio.run(run(names, data))
-    table = format_table(results)
     if not names:
-        out.write_text(table, encoding="utf-8")
+        write_table(out, results)  # the hand-written sections at its end are kept
         print(f"wrote {out}")
     else:
-        print(table)
+        print(format_table(results))
     return 0 if all(r.passed for r in results) else 1
 
 

@@ -16,8 +16,9 @@ __all__ = ["HEADER", "RunResult", "exit_status", "format_row", "outcome"]
 HEADER = (
     "| seed | load | result | mission wall s | circuits | failsafes | turn samples"
     " | lowest yaw authority | longest roll s | ATTITUDE late p50/p99/max ms"
-    " | longest watchdog gap s | CPU: each load / app / sim | host busy |\n"
-    "|---|---|---|---|---|---|---|---|---|---|---|---|---|"
+    " | longest ATTITUDE period ms | longest watchdog gap s | CPU: each load / app / sim"
+    " | host busy |\n"
+    "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"
 )
 
 
@@ -79,6 +80,7 @@ def format_row(r: RunResult) -> str:
         authority,
         "-" if m is None else f"{m.highest_roll_s:.2f}",
         late,
+        "-" if j is None else f"{j.longest_period_ms:.0f}",
         _f(r.watchdog_gap_s),
         f"{loads} / {_f(r.app_cpu, 2)} / {_f(r.sim_cpu, 2)}",
         "-" if r.host_busy is None else f"{r.host_busy * 100:.0f} %",

@@ -330,7 +330,13 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
         metavar="DIR",
         help="keep each run's config, logs and recording in DIR/seed-N",
     )
-    parser.add_argument("--config", type=Path, default=Path("config.toml"))
+    parser.add_argument(
+        "--config",
+        type=Path,
+        default=Path("config.toml"),
+        help="base config (default config.toml); the ports, the start seed, the circuits and"
+        " the recording are set over it",
+    )
     args = parser.parse_args(argv)
     if args.load < 0 or args.circuits < 1 or args.time_limit <= 0 or args.startup_limit <= 0:
         parser.error("--load must be >= 0, --circuits >= 1, the limits > 0")

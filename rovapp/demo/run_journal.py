@@ -10,9 +10,9 @@ Used by the wall-clock false-alarm sweep (:mod:`rovapp.demo.loaded_false_alarms`
   app's own arrival stamps) is fed, in recorded order, to a fresh ``ThrusterWatch`` from the
   run's START on — exactly what ``SafetySupervisor._drain`` feeds it (keep the two in step);
 * :func:`arrival_jitter` — how late the autopilot's ATTITUDE reached the app: its arrival
-  stamp against the autopilot's own ``time_boot_ms``, beyond the smallest such delay. On an
-  idle host this is about a millisecond; CPU load shows here first, and it is what the
-  detector's stamps carry.
+  stamp against the autopilot's own ``time_boot_ms``, beyond the smallest such delay (what
+  the detector's stamps carry), and the longest ATTITUDE period on the autopilot's clock (a
+  simulator frame that ran late on a busy host shows there: the autopilot ticks on frames).
 """
 
 from __future__ import annotations
@@ -72,13 +72,20 @@ class ThrusterMargins:
 
 @dataclass(frozen=True)
 class ArrivalJitter:
-    """ATTITUDE arrival delay beyond the smallest one (ms) and the longest arrival gap (s)."""
+    """ATTITUDE's timing as the app received it.
+
+    The arrival delay beyond the smallest one (ms), the longest gap between two arrivals (s),
+    and the longest ATTITUDE period on the autopilot's own clock (ms, its ``time_boot_ms``; the
+    emulator streams at 10 Hz: 100 ms while the simulator keeps real time, more when its frames
+    ran late).
+    """
 
     samples: int
     p50_ms: float
     p99_ms: float
     max_ms: float
     longest_gap_s: float
+    longest_period_ms: float
 
 
 def journal_events(lines: Iterable[str]) -> list[dict[str, Any]]:
@@ -157,16 +164,21 @@ def _quantile(ordered: Sequence[float], q: float) -> float:
 def arrival_jitter(messages: Sequence[RecordedMessage], since: float) -> ArrivalJitter | None:
     """ATTITUDE's arrival delay spread from ``since`` on; ``None`` without two of them."""
     stamps: list[float] = []
+    boots: list[float] = []
     delays: list[float] = []
     for msg in _telemetry(messages, since, "ATTITUDE"):
         boot_ms = msg.fields.get("time_boot_ms")
         if boot_ms is None or not math.isfinite(boot_ms):
             continue
         stamps.append(msg.stamp)
+        boots.append(boot_ms)
         delays.append(msg.stamp - boot_ms / 1000.0)
     if len(delays) < 2:
         return None
     floor = min(delays)
     late = sorted((d - floor) * 1000.0 for d in delays)
     gap = max(b - a for a, b in itertools.pairwise(stamps))
-    return ArrivalJitter(len(late), _quantile(late, 0.5), _quantile(late, 0.99), late[-1], gap)
+    period = max(b - a for a, b in itertools.pairwise(boots))
+    return ArrivalJitter(
+        len(late), _quantile(late, 0.5), _quantile(late, 0.99), late[-1], gap, period
+    )

@@ -92,7 +92,7 @@ def test_a_row_has_every_column_of_the_header() -> None:
             JournalFailsafe("wall_too_close", "port", "pause_hold", "0.40 m"),
         ],
         margins=ThrusterMargins(14, 0.8712, 0.25, ("horizontal", "yaw authority 0.87")),
-        jitter=ArrivalJitter(2000, 1.24, 38.9, 212.0, 0.31),
+        jitter=ArrivalJitter(2000, 1.24, 38.9, 212.0, 0.31, 512.0),
         watchdog_gap_s=2.61,
         load_cpu=[0.81, 0.79],
         app_cpu=0.2,
@@ -111,6 +111,7 @@ def test_a_row_has_every_column_of_the_header() -> None:
         "0.871",
         "0.25",
         "1.2/38.9/212",
+        "512",
         "2.6",
         "0.81+0.79 / 0.20 / 0.30",
         "100 %",
@@ -123,8 +124,8 @@ def test_a_run_that_never_started_still_makes_a_row() -> None:
     r = rows.RunResult(0, 0, result="error: app exited 2 | see app.log")
     cells = _cells(rows.format_row(r))
     assert cells[2] == "error: app exited 2 / see app.log"  # a '|' would split the cell
-    assert cells[5:9] == ["none", "-", "-", "-"]
-    assert cells[11:] == ["none / - / -", "-"]
+    assert cells[5:11] == ["none", "-", "-", "-", "-", "-"]
+    assert cells[12:] == ["none / - / -", "-"]
     assert not r.raised and not r.completed
 
 
@@ -276,6 +277,7 @@ def test_arrival_jitter_is_the_delay_beyond_the_smallest() -> None:
     assert j.p99_ms == pytest.approx(0.0, abs=1e-6)  # 1 in 100 is beyond the 99th percentile
     assert j.max_ms == pytest.approx(250.0)
     assert j.longest_gap_s == pytest.approx(0.35)
+    assert j.longest_period_ms == pytest.approx(100.0)  # the autopilot sent it on time
     assert arrival_jitter(late, 20.0) is None
 
 

@@ -9,7 +9,8 @@ from typing import Any
 
 import pytest
 
-from rovapp.demo.fault_scenarios import SCENARIOS, ScenarioResult, format_table
+from rovapp.demo.failsafe_doc import write_table
+from rovapp.demo.fault_scenarios import SCENARIOS, ScenarioResult
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -26,5 +27,4 @@ def failsafe_results() -> Iterator[dict[str, ScenarioResult]]:
     results: dict[str, ScenarioResult] = {}
     yield results
     if all(sc.name in results for sc in SCENARIOS):
-        table = format_table([results[sc.name] for sc in SCENARIOS])
-        (ROOT / "docs" / "failsafes.md").write_text(table, encoding="utf-8")
+        write_table(ROOT / "docs" / "failsafes.md", [results[sc.name] for sc in SCENARIOS])
