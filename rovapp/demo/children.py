@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import contextlib
 import ctypes
+import math
 import os
 import signal
 import subprocess
@@ -21,7 +22,7 @@ from dataclasses import dataclass
 from types import TracebackType
 from typing import IO, Any, Protocol
 
-__all__ = ["Child", "Children", "Process", "Stopped"]
+__all__ = ["Child", "Children", "Pauser", "Process", "Stopped"]
 
 
 class Process(Protocol):
@@ -107,7 +108,10 @@ class Children:
         return proc
 
     def stop(self, child: Child) -> Stopped:
-        """SIGTERM ``child``'s group, wait ``term_timeout_s``, then SIGKILL it; reap it."""
+        """SIGTERM ``child``'s group, wait ``term_timeout_s``, then SIGKILL it; reap it.
+
+        SIGCONT follows the SIGTERM: a child stopped on purpose (:class:`Pauser`) handles it.
+        """
         proc = child.process
         code = proc.poll()
         if code is not None:
@@ -115,6 +119,7 @@ class Children:
         how = "terminated"
         with contextlib.suppress(ProcessLookupError):
             self._signal_group(proc.pid, signal.SIGTERM)
+            self._signal_group(proc.pid, signal.SIGCONT)
         try:
             code = proc.wait(timeout=self.term_timeout_s)
         except subprocess.TimeoutExpired:
@@ -152,3 +157,73 @@ class Children:
         tb: TracebackType | None,
     ) -> None:
         self.stop_all()
+
+
+class Pauser:
+    """Stops one child (SIGSTOP) for ``stop_s`` every ``every_s``: a host that stalls it.
+
+    A busy host delays a process that wants the CPU; the worst of it is a process not run at
+    all for a while. This makes that happen on a schedule, to the simulator: its real-time
+    loop then catches up in one late frame (``rovapp.sim.runner``). The first stop comes
+    ``every_s`` after :meth:`begin`. The caller drives it: :meth:`due` says when to call
+    :meth:`step` next; :meth:`resume` continues the child for good.
+
+    Args:
+        pid: the child (one of this run's, by its id).
+        stop_s: how long each stop lasts.
+        every_s: period of the stops (start to start), more than ``stop_s``.
+        send: ``os.kill``; injected by the tests.
+    """
+
+    def __init__(
+        self,
+        pid: int,
+        stop_s: float,
+        every_s: float,
+        *,
+        send: Callable[[int, int], None] = os.kill,
+    ) -> None:
+        if not 0 < stop_s < every_s:
+            msg = f"a stop of {stop_s} s every {every_s} s: need 0 < stop < period"
+            raise ValueError(msg)
+        self.pid = pid
+        self.stop_s = stop_s
+        self.every_s = every_s
+        self._send = send
+        self._next = math.inf
+        self.stopped = False
+        #: Stops made so far.
+        self.stops = 0
+
+    def begin(self, now: float) -> None:
+        """Start the schedule at ``now`` (the first stop is one period later)."""
+        self._next = now + self.every_s
+
+    def due(self) -> float:
+        """When :meth:`step` has something to do next (``inf``: nothing)."""
+        return self._next
+
+    def step(self, now: float) -> None:
+        """Stop or continue the child if that is due at ``now``."""
+        if now < self._next:
+            return
+        if self.stopped:
+            self._signal(signal.SIGCONT)
+            self.stopped = False
+            self._next += self.every_s - self.stop_s
+        else:
+            self._signal(signal.SIGSTOP)
+            self.stopped = True
+            self.stops += 1
+            self._next = now + self.stop_s
+
+    def resume(self) -> None:
+        """Continue the child and end the schedule."""
+        self._next = math.inf
+        if self.stopped:
+            self._signal(signal.SIGCONT)
+            self.stopped = False
+
+    def _signal(self, sig: int) -> None:
+        with contextlib.suppress(ProcessLookupError):
+            self._send(self.pid, sig)

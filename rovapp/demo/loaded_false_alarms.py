@@ -10,6 +10,10 @@ the service's unit sets no ``Nice=``). It STARTs the mission over the status soc
 abort) or the time limit, stops everything (the app first, also on Ctrl-C or SIGTERM; see
 :mod:`rovapp.demo.children`) and prints one markdown row per run.
 
+``--stall-sim S/P`` adds what CPU load alone may not bring about: the simulator not run at
+all for S seconds every P seconds (SIGSTOP/SIGCONT, :class:`~rovapp.demo.children.Pauser`),
+as a host too busy to schedule it would.
+
 Every failsafe counts, also one that only paused the mission: the journal's ``failsafe``
 lines. The dead-thruster detector's margins are replayed from the run's recording
 (:mod:`rovapp.demo.run_journal`). That the load was real shows in three columns: the
@@ -42,7 +46,7 @@ from rovapp.bench.stack import bench_config, process_cpu_s, rovapp_argv
 from rovapp.commands.status import query_status
 from rovapp.config import load_config
 from rovapp.demo import variants
-from rovapp.demo.children import Children, Process
+from rovapp.demo.children import Children, Pauser, Process
 from rovapp.demo.fault_scenarios import parse_seeds
 from rovapp.demo.load_rows import HEADER, RunResult, exit_status, format_row, outcome
 from rovapp.demo.run_journal import (
@@ -137,13 +141,22 @@ def _start(sock: Path, procs: dict[str, Process], result: RunResult, limit_s: fl
 
 
 def _mission_end(
-    notify: NotifyListener, procs: dict[str, Process], result: RunResult, limit_s: float
+    notify: NotifyListener,
+    procs: dict[str, Process],
+    result: RunResult,
+    limit_s: float,
+    pauser: Pauser | None,
 ) -> str | None:
     """Wait for an end state; ``None`` on the time limit or a process that exited."""
     deadline = time.monotonic() + limit_s
     under_way = False  # the STATUS= of the START itself may still be on its way
+    if pauser is not None:
+        pauser.begin(time.monotonic())
     while time.monotonic() < deadline:
-        if not notify.receive(min(1.0, deadline - time.monotonic())):
+        if pauser is not None:
+            pauser.step(time.monotonic())
+        wake = min(deadline, pauser.due() if pauser is not None else deadline)
+        if not notify.receive(min(1.0, wake - time.monotonic())):
             if not _alive(result, procs):
                 return None
             continue
@@ -167,6 +180,8 @@ class Options:
     time_limit_s: float
     startup_s: float
     record: bool
+    #: ``(stop_s, every_s)``: SIGSTOP the simulator for stop_s every every_s (see Pauser).
+    stall: tuple[float, float] | None = None
 
 
 def _overrides(seed: int, opts: Options, directory: Path) -> dict[str, Any]:
@@ -218,7 +233,15 @@ def run_seed(seed: int, opts: Options, directory: Path) -> RunResult:
             ):
                 watched = [*busy, app, sim]
                 cpu0, host0, t0 = _cpu(watched), host_cpu_ticks(), time.monotonic()
-                state = _mission_end(notify, procs, result, opts.time_limit_s)
+                pauser = None if opts.stall is None else Pauser(sim.pid, *opts.stall)
+                try:
+                    state = _mission_end(notify, procs, result, opts.time_limit_s, pauser)
+                finally:
+                    if pauser is not None:
+                        pauser.resume()
+                        result.notes.append(
+                            f"simulator stopped {pauser.stops}x for {pauser.stop_s:g} s"
+                        )
                 cpu1, host1, t1 = _cpu(watched), host_cpu_ticks(), time.monotonic()
                 result.host_busy = host_busy_share(host0, host1)
                 result.wall_s = t1 - t0
@@ -270,6 +293,17 @@ def _analyse(result: RunResult, directory: Path, config: Path, opts: Options) ->
     result.jitter = arrival_jitter(messages, since)
 
 
+def parse_stall(text: str) -> tuple[float, float]:
+    """``--stall-sim S/P``: stop for S seconds every P seconds, 0 < S < P."""
+    try:
+        stop, every = (float(v) for v in text.split("/"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: want S/P, e.g. 0.5/10") from None
+    if not 0 < stop < every:
+        raise argparse.ArgumentTypeError(f"{text!r}: want 0 < S < P")
+    return stop, every
+
+
 def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     """The command line (see ``--help``)."""
     cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
@@ -317,6 +351,14 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
         default=120.0,
         metavar="S",
         help="give up on a start-up (idle, START accepted) after S seconds (default 120)",
+    )
+    parser.add_argument(
+        "--stall-sim",
+        type=parse_stall,
+        default=None,
+        metavar="S/P",
+        help="also stop the simulator (SIGSTOP) for S seconds every P seconds of the mission:"
+        " the stalls a busy host can cause, on a schedule (default: none)",
     )
     parser.add_argument(
         "--no-recording",
@@ -385,13 +427,19 @@ def main(argv: Sequence[str] | None = None) -> int:
         args.time_limit,
         args.startup_limit,
         not args.no_recording,
+        args.stall_sim,
     )
     for sig in (signal.SIGTERM, signal.SIGHUP):
         signal.signal(sig, _on_signal)
     print(
         f"rovapp {code_version()}, {os.cpu_count()} cores, nice"
         f" {os.getpriority(os.PRIO_PROCESS, 0)}, {len(args.seeds)} seeds, load {args.load},"
-        f" {args.circuits} circuit(s) per depth",
+        f" {args.circuits} circuit(s) per depth"
+        + (
+            ""
+            if args.stall_sim is None
+            else ", simulator stopped {:g} s every {:g} s".format(*args.stall_sim)
+        ),
         flush=True,
     )
     print(HEADER, flush=True)

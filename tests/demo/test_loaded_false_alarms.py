@@ -20,7 +20,7 @@ import pytest
 from rovapp.demo import load_rows as rows
 from rovapp.demo import loaded_false_alarms as lfa
 from rovapp.demo import service_watch as watch
-from rovapp.demo.children import Children
+from rovapp.demo.children import Children, Pauser
 from rovapp.demo.run_journal import (
     ArrivalJitter,
     JournalFailsafe,
@@ -281,6 +281,37 @@ def test_arrival_jitter_is_the_delay_beyond_the_smallest() -> None:
     assert arrival_jitter(late, 20.0) is None
 
 
+def test_stall_argument() -> None:
+    assert lfa.parse_args(["--seeds", "0"]).stall_sim is None
+    assert lfa.parse_args(["--seeds", "0", "--stall-sim", "0.5/10"]).stall_sim == (0.5, 10.0)
+    for bad in ("0.5", "10/0.5", "0/3", "a/b"):
+        with pytest.raises(SystemExit):
+            lfa.parse_args(["--seeds", "0", "--stall-sim", bad])
+
+
+def test_the_pauser_stops_and_continues_the_child_on_its_schedule() -> None:
+    sent: list[tuple[int, int]] = []
+    pauser = Pauser(42, 0.5, 10.0, send=lambda pid, sig: sent.append((pid, sig)))
+    assert pauser.due() == math.inf
+    pauser.begin(100.0)
+    for now in (100.0, 109.9):  # nothing due yet
+        pauser.step(now)
+    assert sent == [] and pauser.due() == 110.0
+    pauser.step(110.2)  # a late wake-up stops it now, for the whole stop_s
+    assert sent == [(42, signal.SIGSTOP)] and pauser.due() == pytest.approx(110.7)
+    pauser.step(110.7)
+    assert sent[-1] == (42, signal.SIGCONT) and pauser.due() == pytest.approx(120.2)
+    pauser.step(120.2)
+    assert sent[-1] == (42, signal.SIGSTOP) and pauser.stops == 2
+    pauser.resume()  # the mission ended while stopped: continued, nothing more
+    assert sent[-1] == (42, signal.SIGCONT) and not pauser.stopped
+    assert pauser.due() == math.inf
+    pauser.resume()
+    assert len(sent) == 4
+    with pytest.raises(ValueError, match="stop < period"):
+        Pauser(42, 1.0, 1.0)
+
+
 # -- cleanup ----------------------------------------------------------------------------------
 def test_children_stop_last_started_first_and_sigkill_one_that_ignores_sigterm() -> None:
     fakes = FakeProcesses([{}, {"honours": ()}, {"exited": 1}])
@@ -296,8 +327,10 @@ def test_children_stop_last_started_first_and_sigkill_one_that_ignores_sigterm()
     ]
     assert fakes.group_signals == [
         (sim.pid, signal.SIGTERM),
+        (sim.pid, signal.SIGCONT),  # a stopped child must run to see the SIGTERM
         (sim.pid, signal.SIGKILL),
         (load.pid, signal.SIGTERM),
+        (load.pid, signal.SIGCONT),  # it may be gone already: no harm
     ]
     assert sim.waits == [7.0, None]
     assert app.signals == []
