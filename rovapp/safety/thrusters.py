@@ -62,6 +62,8 @@ _STEADY_LOOKBACK_S = 0.3
 _ATTITUDE_MAX_AGE_S = 0.25
 _ATTITUDE_KEPT = 16
 _EFFORTS_KEPT = 16
+#: A clock this far behind the latest sample is a reboot, not a late message.
+_REBOOT_BACK_S = 1.0
 #: SERVO_OUTPUT_RAW.time_usec is a uint32 of microseconds: it wraps after this many seconds.
 _USEC_WRAP_S = 2**32 / 1e6
 
@@ -170,12 +172,14 @@ class ThrusterWatch:
             return None
         else:
             t = autopilot_s
-        if t < self._latest - 1.0:
+        if t < self._latest - _REBOOT_BACK_S:
             # The clock went back: the autopilot rebooted. What came before says nothing now.
             self._attitude.clear()
             self._yaw_efforts.clear()
             self._efforts, self._efforts_time, self._roll_time = None, -math.inf, None
-        self._latest = t if t < self._latest - 1.0 else max(self._latest, t)
+            self._latest = t
+        else:
+            self._latest = max(self._latest, t)
         return t
 
     # -- the two tests ------------------------------------------------------------------------

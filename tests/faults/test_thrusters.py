@@ -275,3 +275,108 @@ def test_the_effort_steadiness_bound_is_inclusive() -> None:
         watch.offer_attitude(attitude(0.0, rate), 10.0)
         watch.offer_servo(b, 10.0)
         assert watch.turn_samples == samples
+
+
+# -- the edges of the clock and of the median (mutation survivors) -----------------------------
+def _rate() -> float:
+    return C.yaw_rate_gain_deg_s * math.sqrt(0.15 - C.yaw_dead_band)
+
+
+def _timed_turn(watch: ThrusterWatch, t: float, usec: float | None = None) -> None:
+    """One ATTITUDE and one SERVO_OUTPUT_RAW of a healthy turn at autopilot time ``t``."""
+    watch.offer_attitude(attitude(0.0, _rate()) | {"time_boot_ms": 1000.0 * t}, 0.0)
+    watch.offer_servo(servo(yaw=0.15) | {"time_usec": 1e6 * t if usec is None else usec}, 0.0)
+
+
+@pytest.mark.parametrize("t", [3000.0, 8000.0])
+def test_the_usec_unwrap_is_right_with_and_without_a_wrap(t: float) -> None:
+    wrap = 2**32 / 1e6
+    watch = ThrusterWatch(C)
+    for i in range(10):
+        now = t + 0.2 * i
+        usec = 1e6 * (now - wrap * math.floor(now / wrap))  # what the uint32 reads
+        _timed_turn(watch, now, usec)
+    assert watch.turn_samples >= C.yaw_samples
+
+
+def test_the_servo_time_is_microseconds_exactly() -> None:
+    """0.2505 s after the attitude is too old (0.25 s), on a clock read in whole microseconds."""
+    watch = ThrusterWatch(C)
+    watch.offer_attitude(attitude(0.0, _rate()) | {"time_boot_ms": 999_700.0}, 0.0)
+    watch.offer_servo(servo(yaw=0.15) | {"time_usec": 999_600_000.0}, 0.0)
+    watch.offer_attitude(attitude(0.0, _rate()) | {"time_boot_ms": 1_000_000.0}, 0.0)
+    watch.offer_servo(servo(yaw=0.15) | {"time_usec": 1_000_250_500.0}, 0.0)
+    assert watch.turn_samples == 0
+    watch.offer_attitude(attitude(0.0, _rate()) | {"time_boot_ms": 1_000_300.0}, 0.0)
+    watch.offer_servo(servo(yaw=0.15) | {"time_usec": 1_000_549_000.0}, 0.0)
+    assert watch.turn_samples == 1
+
+
+@pytest.mark.parametrize(("back_s", "kept"), [(1.0, True), (1.5, False), (5.0, False)])
+def test_a_clock_up_to_a_second_back_is_a_late_message_not_a_reboot(
+    back_s: float, kept: bool
+) -> None:
+    watch = ThrusterWatch(C)
+    watch.offer_servo(servo(yaw=0.15) | {"time_usec": 20e6}, 0.0)  # the look-back's effort
+    watch.offer_attitude(attitude(0.0, _rate()) | {"time_boot_ms": 20_100.0}, 0.0)
+    watch.offer_attitude(attitude(0.0, _rate()) | {"time_boot_ms": 20_500.0}, 0.0)
+    late = 20.5 - back_s
+    watch.offer_servo(servo(yaw=0.15) | {"time_usec": 1e6 * late}, 0.0)
+    # The servo at 20.5 s pairs with the 20.5 s attitude only if nothing was forgotten.
+    watch.offer_servo(servo(yaw=0.15) | {"time_usec": 20.5e6}, 0.0)
+    assert watch.turn_samples == (1 if kept else 0)
+    if not kept and back_s > 4:
+        # After a reboot the clock goes on from the new time, not from the old latest one.
+        _timed_turn(watch, late + 0.5)
+        _timed_turn(watch, late + 1.0)
+        assert watch.turn_samples == 1
+
+
+def test_the_first_effort_has_no_look_back_and_is_no_sample() -> None:
+    watch = ThrusterWatch(C)
+    watch.offer_attitude(attitude(0.0, _rate()), 9.6)
+    watch.offer_attitude(attitude(0.0, _rate()), 10.0)
+    watch.offer_servo(servo(yaw=0.15), 10.0)
+    assert watch.turn_samples == 0
+
+
+def test_an_effort_before_any_attitude_is_no_sample() -> None:
+    watch = ThrusterWatch(C)
+    watch.offer_servo(servo(yaw=0.15), 10.0)
+    watch.offer_servo(servo(yaw=0.15), 10.4)
+    assert watch.turn_samples == 0 and watch.fault() is None
+
+
+def test_the_effort_look_back_starts_exactly_0_3_s_back() -> None:
+    watch = ThrusterWatch(C)
+    watch.offer_attitude(attitude(0.0, _rate()), 9.7)
+    watch.offer_servo(servo(yaw=0.15), 9.7)
+    watch.offer_attitude(attitude(0.0, _rate()), 10.0)
+    watch.offer_servo(servo(yaw=0.15), 10.0)
+    assert watch.turn_samples == 1
+
+
+def _authorities(config: ThrusterWatchConfig, values: list[float]) -> ThrusterWatch:
+    """Turn samples whose measured/expected rates are ``values``, 1 s apart."""
+    watch = ThrusterWatch(config)
+    expected = config.yaw_rate_gain_deg_s * math.sqrt(0.15 - config.yaw_dead_band)
+    for i, a in enumerate(values):
+        t = 10.0 + i
+        watch.offer_attitude(attitude(0.0, a * expected), t - 0.3)
+        watch.offer_servo(servo(yaw=0.15), t - 0.4)
+        watch.offer_attitude(attitude(0.0, a * expected), t)
+        watch.offer_servo(servo(yaw=0.15), t)
+    return watch
+
+
+def test_the_median_is_of_the_last_yaw_samples_only() -> None:
+    """Three healthy turns, then two slow ones: the last three's median (0.8) is a fault."""
+    found = _authorities(C, [1.0, 1.0, 1.0, 0.8, 0.8]).fault()
+    assert found is not None and found[0] == HORIZONTAL
+
+
+def test_one_yaw_sample_is_judged_alone() -> None:
+    one = ThrusterWatchConfig(yaw_samples=1)
+    assert _authorities(one, [1.0]).fault() is None
+    found = _authorities(one, [1.0, 0.9]).fault()  # 0.9 < 0.92 on its own
+    assert found is not None
