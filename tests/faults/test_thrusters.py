@@ -362,8 +362,8 @@ def _authorities(config: ThrusterWatchConfig, values: list[float]) -> ThrusterWa
     expected = config.yaw_rate_gain_deg_s * math.sqrt(0.15 - config.yaw_dead_band)
     for i, a in enumerate(values):
         t = 10.0 + i
+        watch.offer_servo(servo(yaw=0.15), t - 0.4)  # the look-back's effort, no sample itself
         watch.offer_attitude(attitude(0.0, a * expected), t - 0.3)
-        watch.offer_servo(servo(yaw=0.15), t - 0.4)
         watch.offer_attitude(attitude(0.0, a * expected), t)
         watch.offer_servo(servo(yaw=0.15), t)
     return watch
@@ -380,3 +380,17 @@ def test_one_yaw_sample_is_judged_alone() -> None:
     assert _authorities(one, [1.0]).fault() is None
     found = _authorities(one, [1.0, 0.9]).fault()  # 0.9 < 0.92 on its own
     assert found is not None
+
+
+def test_a_turn_sample_exactly_yaw_window_s_old_still_counts() -> None:
+    """Two slow turns 60 s apart (yaw_window_s) form the median of two: a fault."""
+    config = ThrusterWatchConfig(yaw_samples=2)
+    expected = config.yaw_rate_gain_deg_s * math.sqrt(0.15 - config.yaw_dead_band)
+    watch = ThrusterWatch(config)
+    for t in (10.0, 10.0 + config.yaw_window_s):
+        watch.offer_servo(servo(yaw=0.15), t - 0.4)  # the look-back's effort, no sample itself
+        watch.offer_attitude(attitude(0.0, 0.5 * expected), t - 0.3)
+        watch.offer_attitude(attitude(0.0, 0.5 * expected), t)
+        watch.offer_servo(servo(yaw=0.15), t)
+    assert watch.turn_samples == 2
+    assert watch.fault() is not None
