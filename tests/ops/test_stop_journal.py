@@ -18,8 +18,8 @@ import structlog
 
 from rovapp.app import App
 from rovapp.config import parse_config
+from rovapp.demo.fault_scenarios import run_scenario, scenario
 from rovapp.demo.lockstep import run_lockstep
-from rovapp.sim.fault_scenarios import run_scenario, scenario
 
 ROOT = Path(__file__).resolve().parents[2]
 STOPPING = "output stopping: neutral, then disarm"
