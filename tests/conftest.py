@@ -31,6 +31,22 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
     BACKGROUND.start(data, [item.callspec.params["direction"] for item in late])  # type: ignore[attr-defined]
 
 
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_protocol(item: pytest.Item, nextitem: pytest.Item | None) -> Iterator[None]:
+    """Background missions stop while a test against the real firmware runs (wall clock).
+
+    From its set-up (the firmware's boot) to its teardown.
+    """
+    wall_clock = item.get_closest_marker("sitl") is not None
+    if wall_clock:
+        BACKGROUND.pause()
+    try:
+        yield
+    finally:
+        if wall_clock:
+            BACKGROUND.resume()
+
+
 def pytest_sessionfinish(session: pytest.Session, exitstatus: int) -> None:
     """Stop the background missions' workers (also after -x or Ctrl-C)."""
     BACKGROUND.close()

@@ -82,9 +82,34 @@ class BackgroundMissions:
         self.start(data, [direction])
         return [run.get() for run in self._runs[direction]]
 
+    def pause(self) -> None:
+        """Stop the workers (SIGSTOP) while a test that runs on the wall clock needs the CPU.
+
+        Nice 19 is not enough there: on a VM whose two vCPUs share a core, a busy sibling
+        slows the other thread whatever its priority, and the real firmware's tests with
+        MAVSDK (which delivers on the wall clock) touched a wall twice so.
+        """
+        for worker in self._workers():
+            os.kill(worker.pid, signal.SIGSTOP)  # type: ignore[arg-type]
+
+    def resume(self) -> None:
+        """Let the workers go on after :meth:`pause`."""
+        for worker in self._workers():
+            os.kill(worker.pid, signal.SIGCONT)  # type: ignore[arg-type]
+
+    def _workers(self) -> list[multiprocessing.process.BaseProcess]:
+        if self._pool is None:
+            return []
+        return [
+            p
+            for p in multiprocessing.active_children()
+            if p.name.startswith("SpawnPoolWorker") and p.pid is not None
+        ]
+
     def close(self) -> None:
         """Stop the workers: missions still running are abandoned (a failed or cut run)."""
         if self._pool is not None:
+            self.resume()  # a stopped worker would not see the terminate
             self._pool.terminate()
             self._pool.join()
             self._pool = None

@@ -219,14 +219,15 @@ def test_the_journal_gives_every_activation_and_skips_non_json() -> None:
 def _telemetry(
     t0: float, t1: float, servo_fields: dict[str, float], att: dict[str, float]
 ) -> list[RecordedMessage]:
-    """ATTITUDE at 10 Hz (with the autopilot's time_boot_ms), SERVO_OUTPUT_RAW at 5 Hz."""
+    """ATTITUDE at 10 Hz (time_boot_ms), SERVO_OUTPUT_RAW at 5 Hz (time_usec), as ArduSub sends."""
     out: list[RecordedMessage] = []
     for i in range(round((t1 - t0) / 0.1) + 1):
         t = t0 + i * 0.1
         fields = att | {"time_boot_ms": float(round(t * 1000))}
         out.append(RecordedMessage(t, Topics.TELEMETRY, MavlinkTelemetry(t, "ATTITUDE", fields)))
         if i % 2 == 0:
-            msg = MavlinkTelemetry(t, "SERVO_OUTPUT_RAW", servo_fields)
+            usec = {"time_usec": float(round(t * 1e6))}
+            msg = MavlinkTelemetry(t, "SERVO_OUTPUT_RAW", servo_fields | usec)
             out.append(RecordedMessage(t, Topics.TELEMETRY, msg))
     return out
 
