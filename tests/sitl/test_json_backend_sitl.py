@@ -89,13 +89,14 @@ def on_backend(backend: str) -> dict[str, str]:
     """
     if backend == "pymavlink":
         return {}
-    # MAVSDK hands messages over on its own threads, on the wall clock: with the firmware as fast
-    # as it can go (~3-7x) a loaded machine's delivery delay became a control delay of the
-    # firmware's time, and a run once touched a wall. At 2x it stays a small one.
+    # MAVSDK hands messages over on its own threads, on the wall clock: its delivery delay is a
+    # control delay of the firmware's time times the speed-up. As fast as it can go (~3-7x) a run
+    # touched a wall once; at 2x, 3 runs of 4 on 2026-12-21 did (one collision each). In real
+    # time the delay is what it would be on the vehicle.
     return {
         "vehicle.backend": backend,
         "vehicle.connection": "tcp:127.0.0.1:5760",
-        "sim.sitl.speedup": 2.0,
+        "sim.sitl.speedup": 1.0,
     }
 
 
