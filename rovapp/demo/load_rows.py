@@ -5,20 +5,21 @@ Shared by :mod:`rovapp.demo.loaded_false_alarms` (which fills the results) and i
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
-from rovapp.demo.run_journal import ArrivalJitter, JournalFailsafe, ThrusterMargins
+from rovapp.demo.run_journal import ArrivalJitter, JournalFailsafe, ThrusterMargins, WallTruth
 
-__all__ = ["HEADER", "RunResult", "exit_status", "format_row", "outcome"]
+__all__ = ["HEADER", "RunResult", "exit_status", "format_row", "outcome", "wall_notes"]
 
 HEADER = (
     "| seed | load | result | mission wall s | circuits | failsafes | turn samples"
     " | lowest yaw authority | longest roll s | ATTITUDE late p50/p99/max ms"
     " | longest ATTITUDE period ms | longest watchdog gap s | CPU: each load / app / sim"
-    " | host busy |\n"
-    "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"
+    " | host busy | closest true wall m |\n"
+    "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"
 )
 
 
@@ -34,6 +35,7 @@ class RunResult:
     failsafes: list[JournalFailsafe] = field(default_factory=list)
     margins: ThrusterMargins | None = None
     jitter: ArrivalJitter | None = None
+    walls: WallTruth | None = None  # the simulator's ground truth of the wall distance
     watchdog_gap_s: float | None = None
     load_cpu: list[float] = field(default_factory=list)  # each busy loop, share of one core
     app_cpu: float | None = None
@@ -53,7 +55,7 @@ class RunResult:
 
 
 def _f(value: float | None, digits: int = 1) -> str:
-    return "-" if value is None else f"{value:.{digits}f}"
+    return "-" if value is None or math.isnan(value) else f"{value:.{digits}f}"
 
 
 def format_row(r: RunResult) -> str:
@@ -84,8 +86,21 @@ def format_row(r: RunResult) -> str:
         _f(r.watchdog_gap_s),
         f"{loads} / {_f(r.app_cpu, 2)} / {_f(r.sim_cpu, 2)}",
         "-" if r.host_busy is None else f"{r.host_busy * 100:.0f} %",
+        "-" if r.walls is None else _f(r.walls.closest_m, 2),
     ]
     return "| " + " | ".join(cells) + " |"
+
+
+def wall_notes(r: RunResult) -> list[str]:
+    """One line per ``wall_too_close``: the reading it fired on against the truth before it."""
+    if r.walls is None:
+        return []
+    return [
+        f"wall_too_close on {e.detail}: in the {e.window_s:g} s before it the closest true"
+        f" distance was {_f(e.true_closest_m, 2)} m, the closest Ping1D reading"
+        f" {_f(e.ping1d_closest_m, 2)} m"
+        for e in r.walls.episodes
+    ]
 
 
 def outcome(state: str, answer: dict[str, Any]) -> str:

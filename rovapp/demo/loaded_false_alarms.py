@@ -48,7 +48,14 @@ from rovapp.config import load_config
 from rovapp.demo import variants
 from rovapp.demo.children import Children, Pauser, Process
 from rovapp.demo.fault_scenarios import parse_seeds
-from rovapp.demo.load_rows import HEADER, RunResult, exit_status, format_row, outcome
+from rovapp.demo.load_rows import (
+    HEADER,
+    RunResult,
+    exit_status,
+    format_row,
+    outcome,
+    wall_notes,
+)
 from rovapp.demo.run_journal import (
     arrival_jitter,
     journal_events,
@@ -56,6 +63,7 @@ from rovapp.demo.run_journal import (
     read_segments,
     replay_thrusters,
     run_started_at,
+    wall_truth,
 )
 from rovapp.demo.service_watch import (
     NotifyListener,
@@ -69,8 +77,18 @@ __all__ = ["BUSY_LOOP", "RECORDED_TOPICS", "Options", "main", "parse_args", "run
 
 #: One CPU-load process: a pure busy loop (it never sleeps, never yields the core by itself).
 BUSY_LOOP = "while True:\n    pass\n"
-#: What the app records for the analysis (the telemetry is ~40 messages a second).
-RECORDED_TOPICS = ["vehicle.telemetry", "safety.*", "mission.lifecycle"]
+#: What the app records for the analysis (the telemetry is ~40 messages a second; the
+#: simulator's ground truth and the Ping1D 10 Hz each).
+RECORDED_TOPICS = [
+    "vehicle.telemetry",
+    "safety.*",
+    "mission.lifecycle",
+    "sim.truth",
+    "sensors.ping1d",
+]
+#: How far before a ``wall_too_close`` the truth is searched: the hold (1 s) and the
+#: supervisor's reaction time.
+_WALL_WINDOW_PAD_S = 0.5
 #: Lifecycle states in which the run is over (``running`` and ``paused`` go on).
 ENDED = frozenset({"finished", "aborted", "failsafe", "pilot", "idle"})
 #: systemd's WatchdogSec in the shipped unit.
@@ -281,7 +299,8 @@ def _analyse(result: RunResult, directory: Path, config: Path, opts: Options) ->
     since = run_started_at(messages)
     if since is None:
         return
-    thrusters = load_config(config).root.safety.thrusters
+    safety = load_config(config).root.safety
+    thrusters = safety.thrusters
     if thrusters.enabled:
         result.margins = replay_thrusters(messages, thrusters, since)
         fired = [f for f in result.failsafes if f.fault == "thruster_fault"]
@@ -291,6 +310,7 @@ def _analyse(result: RunResult, directory: Path, config: Path, opts: Options) ->
         ):
             result.notes.append(f"replay disagrees: journal {fired[:1]}, replay {replayed}")
     result.jitter = arrival_jitter(messages, since)
+    result.walls = wall_truth(messages, since, safety.wall_hold_s + _WALL_WINDOW_PAD_S)
 
 
 def parse_stall(text: str) -> tuple[float, float]:
@@ -454,7 +474,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 with tempfile.TemporaryDirectory(prefix="rovapp-load-") as tmp:
                     results.append(run_seed(seed, opts, Path(tmp)))
             print(format_row(results[-1]), flush=True)
-            for note in results[-1].notes:
+            for note in [*results[-1].notes, *wall_notes(results[-1])]:
                 print(f"  seed {seed}: {note}", flush=True)
     except KeyboardInterrupt:
         print(

@@ -12,7 +12,11 @@ Used by the wall-clock false-alarm sweep (:mod:`rovapp.demo.loaded_false_alarms`
 * :func:`arrival_jitter` — how late the autopilot's ATTITUDE reached the app: its arrival
   stamp against the autopilot's own ``time_boot_ms``, beyond the smallest such delay (what
   the detector's stamps carry), and the longest ATTITUDE period on the autopilot's clock (a
-  simulator frame that ran late on a busy host shows there: the autopilot ticks on frames).
+  simulator frame that ran late on a busy host shows there: the autopilot ticks on frames);
+* :func:`wall_truth` — how close the vehicle really came to the wall it followed: the
+  simulator's ground truth (``sim.truth``, which ``rovapp sim`` sends as DEBUG_VECT) against
+  each ``wall_too_close`` the supervisor raised, and the Ping1D's reading at that moment, so
+  that a true approach can be told from a false reading.
 """
 
 from __future__ import annotations
@@ -25,7 +29,13 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from rovapp.messages import LifecycleStatus, MavlinkTelemetry
+from rovapp.messages import (
+    FailsafeEvent,
+    LifecycleStatus,
+    MavlinkTelemetry,
+    RangeReading,
+    SimTruth,
+)
 from rovapp.ops.replay import RecordedMessage, read_recording
 from rovapp.safety.config import ThrusterWatchConfig
 from rovapp.safety.thrusters import ThrusterWatch
@@ -34,12 +44,15 @@ __all__ = [
     "ArrivalJitter",
     "JournalFailsafe",
     "ThrusterMargins",
+    "WallEpisode",
+    "WallTruth",
     "arrival_jitter",
     "journal_events",
     "journal_failsafes",
     "read_segments",
     "replay_thrusters",
     "run_started_at",
+    "wall_truth",
 ]
 
 
@@ -182,3 +195,78 @@ def arrival_jitter(messages: Sequence[RecordedMessage], since: float) -> Arrival
     return ArrivalJitter(
         len(late), _quantile(late, 0.5), _quantile(late, 0.99), late[-1], gap, period
     )
+
+
+@dataclass(frozen=True)
+class WallEpisode:
+    """One ``wall_too_close`` activation against the ground truth before it.
+
+    Over the ``window_s`` before the activation (the hold and a little more): the closest true
+    distance from the sonar head to the wall its side beam sees (``SimTruth.wall_distance_m``,
+    the quantity the side beams measure), and the closest Ping1D reading (``nan``: none).
+    """
+
+    stamp: float
+    detail: str
+    window_s: float
+    true_closest_m: float
+    ping1d_closest_m: float
+
+
+@dataclass(frozen=True)
+class WallTruth:
+    """The ground truth of the wall distance over a run (from the START on).
+
+    ``closest_m`` is the closest true distance while the vehicle followed a wall (truth label
+    0: the forward beam saw the same wall as the side one; corners bring the next wall close
+    by design); ``episodes`` one entry per ``wall_too_close`` activation.
+    """
+
+    samples: int
+    closest_m: float
+    episodes: tuple[WallEpisode, ...]
+
+
+def _closest(values: Iterable[float]) -> float:
+    finite = [v for v in values if math.isfinite(v)]
+    return min(finite) if finite else math.nan
+
+
+def wall_truth(
+    messages: Sequence[RecordedMessage], since: float, window_s: float
+) -> WallTruth | None:
+    """The run's true wall distances and each ``wall_too_close`` against them.
+
+    ``None`` when no ground truth was recorded (a run against a real autopilot, or a
+    recording without ``sim.truth``). Stamps are the app's own (arrival) stamps throughout.
+    """
+    truths = [
+        m.message for m in messages if isinstance(m.message, SimTruth) and m.message.stamp >= since
+    ]
+    if not truths:
+        return None
+    pings = [
+        m.message
+        for m in messages
+        if isinstance(m.message, RangeReading) and m.message.stamp >= since
+    ]
+    faults = [
+        m.message
+        for m in messages
+        if isinstance(m.message, FailsafeEvent)
+        and m.message.active
+        and m.message.fault == "wall_too_close"
+        and m.message.stamp >= since
+    ]
+    episodes = tuple(
+        WallEpisode(
+            f.stamp,
+            f.detail,
+            window_s,
+            _closest(t.wall_distance_m for t in truths if f.stamp - window_s <= t.stamp <= f.stamp),
+            _closest(p.distance_m for p in pings if f.stamp - window_s <= p.stamp <= f.stamp),
+        )
+        for f in faults
+    )
+    following = _closest(t.wall_distance_m for t in truths if t.label == 0)
+    return WallTruth(len(truths), following, episodes)

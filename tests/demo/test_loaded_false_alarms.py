@@ -25,13 +25,23 @@ from rovapp.demo.run_journal import (
     ArrivalJitter,
     JournalFailsafe,
     ThrusterMargins,
+    WallEpisode,
+    WallTruth,
     arrival_jitter,
     journal_events,
     journal_failsafes,
     replay_thrusters,
     run_started_at,
+    wall_truth,
 )
-from rovapp.messages import LifecycleStatus, MavlinkTelemetry, Topics
+from rovapp.messages import (
+    FailsafeEvent,
+    LifecycleStatus,
+    MavlinkTelemetry,
+    RangeReading,
+    SimTruth,
+    Topics,
+)
 from rovapp.ops.replay import RecordedMessage
 from rovapp.safety.config import ThrusterWatchConfig
 from rovapp.safety.thrusters import ThrusterWatch
@@ -98,6 +108,7 @@ def test_a_row_has_every_column_of_the_header() -> None:
         app_cpu=0.2,
         sim_cpu=0.3,
         host_busy=0.996,
+        walls=WallTruth(3000, 0.5512, ()),
     )
     header = _cells(rows.HEADER.splitlines()[0])
     assert _cells(rows.format_row(r)) == [
@@ -115,6 +126,7 @@ def test_a_row_has_every_column_of_the_header() -> None:
         "2.6",
         "0.81+0.79 / 0.20 / 0.30",
         "100 %",
+        "0.55",
     ]
     assert len(header) == len(_cells(rows.format_row(r)))
     assert r.raised and not r.completed
@@ -125,7 +137,7 @@ def test_a_run_that_never_started_still_makes_a_row() -> None:
     cells = _cells(rows.format_row(r))
     assert cells[2] == "error: app exited 2 / see app.log"  # a '|' would split the cell
     assert cells[5:11] == ["none", "-", "-", "-", "-", "-"]
-    assert cells[12:] == ["none / - / -", "-"]
+    assert cells[12:] == ["none / - / -", "-", "-"]
     assert not r.raised and not r.completed
 
 
@@ -280,6 +292,61 @@ def test_arrival_jitter_is_the_delay_beyond_the_smallest() -> None:
     assert j.longest_gap_s == pytest.approx(0.35)
     assert j.longest_period_ms == pytest.approx(100.0)  # the autopilot sent it on time
     assert arrival_jitter(late, 20.0) is None
+
+
+def _truth(stamp: float, distance_m: float, label: int = 0) -> RecordedMessage:
+    t = SimTruth(stamp, stamp, label, 1, distance_m, (0.0, 0.0, 0.0))
+    return RecordedMessage(stamp, Topics.GROUND_TRUTH, t)
+
+
+def _ping(stamp: float, distance_m: float) -> RecordedMessage:
+    reading = RangeReading(stamp, distance_m, 0.9)
+    return RecordedMessage(stamp, Topics.PING1D, reading)
+
+
+def _wall_fault(stamp: float, detail: str) -> RecordedMessage:
+    event = FailsafeEvent(stamp, "wall_too_close", "wall", "pause_hold", True, detail, 1)
+    return RecordedMessage(stamp, Topics.FAILSAFE, event)
+
+
+def test_wall_truth_sets_each_wall_too_close_against_the_truth_before_it() -> None:
+    # following at ~0.8 m from the sonar head; a corner (label 1) brings the next wall to
+    # 0.3 m; then a true approach to 0.40 m (fault at 52 s), later a false reading (fault at
+    # 80 s) while the truth stays at 0.8 m
+    truths = [_truth(10.0 + 0.1 * i, 0.8) for i in range(300)]  # 10..39.9 s
+    truths += [_truth(40.0 + 0.1 * i, 0.3, label=1) for i in range(30)]  # the corner
+    truths += [_truth(43.0 + 0.1 * i, 0.8 - 0.04 * min(i, 10)) for i in range(100)]  # to 0.40
+    truths += [_truth(53.0 + 0.1 * i, 0.8) for i in range(300)]
+    pings = [_ping(50.6, 0.43), _ping(79.0, 0.31), _ping(70.0, 0.2)]
+    before = [_truth(1.0, 0.1), _wall_fault(2.0, "0.10 m (ping1d)")]  # before START: not seen
+    messages = sorted(
+        [
+            *before,
+            _running(10.0),
+            *truths,
+            *pings,
+            _wall_fault(52.0, "0.41 m (sonar 180°)"),
+            _wall_fault(80.0, "0.31 m (ping1d)"),
+        ],
+        key=lambda m: m.time,
+    )
+    w = wall_truth(messages, 10.0, 1.5)
+    assert w is not None and w.samples == 730
+    assert w.closest_m == pytest.approx(0.40)  # the corner's 0.3 m does not count
+    assert w.episodes == (
+        WallEpisode(52.0, "0.41 m (sonar 180°)", 1.5, pytest.approx(0.40), 0.43),
+        WallEpisode(80.0, "0.31 m (ping1d)", 1.5, pytest.approx(0.8), 0.31),
+    )
+    notes = rows.wall_notes(rows.RunResult(0, 0, walls=w))
+    assert notes[1] == (
+        "wall_too_close on 0.31 m (ping1d): in the 1.5 s before it the closest true distance"
+        " was 0.80 m, the closest Ping1D reading 0.31 m"
+    )
+    # no truth recorded (a real autopilot): nothing to say
+    assert (
+        wall_truth([m for m in messages if m.topic is not Topics.GROUND_TRUTH], 10.0, 1.5) is None
+    )
+    assert rows.wall_notes(rows.RunResult(0, 0)) == []
 
 
 def test_stall_argument() -> None:
