@@ -35,6 +35,7 @@ __all__ = [
     "SensorState",
     "SimTruth",
     "SonarScan",
+    "ThrusterCheck",
     "Topics",
     "VehicleStatus",
 ]
@@ -214,6 +215,23 @@ class FailsafeEvent:
 
 
 @dataclass(frozen=True, slots=True)
+class ThrusterCheck:
+    """How near the dead-thruster detector (``[safety.thrusters]``) has come to firing.
+
+    ``turn_samples`` steady turns judged so far (the horizontal test says nothing without
+    them); ``lowest_yaw_authority`` the lowest median yaw authority (it fires below
+    ``yaw_authority_min``; ``None`` until ``yaw_samples`` turns formed a median);
+    ``highest_roll_s`` the longest roll count (it fires at ``roll_hold_s``); ``untimed``
+    autopilot messages left out for want of their time field.
+    """
+
+    turn_samples: int
+    lowest_yaw_authority: float | None
+    highest_roll_s: float
+    untimed: int = 0
+
+
+@dataclass(frozen=True, slots=True)
 class SafetyStatus:
     """The safety supervisor's state, published on every change and once a second."""
 
@@ -223,6 +241,7 @@ class SafetyStatus:
     mission_aborted: bool
     active: tuple[str, ...]  # "fault:source" of every active fault
     counts: dict[str, int] = field(default_factory=dict)  # transitions to active per fault kind
+    thrusters: ThrusterCheck | None = None  # None: the dead-thruster detector is off
 
 
 @dataclass(frozen=True, slots=True)

@@ -78,13 +78,15 @@ __all__ = ["BUSY_LOOP", "RECORDED_TOPICS", "Options", "main", "parse_args", "run
 #: One CPU-load process: a pure busy loop (it never sleeps, never yields the core by itself).
 BUSY_LOOP = "while True:\n    pass\n"
 #: What the app records for the analysis (the telemetry is ~40 messages a second; the
-#: simulator's ground truth and the Ping1D 10 Hz each).
+#: simulator's ground truth and the Ping1D 10 Hz each, the sonar's scans 5 Hz): the wall
+#: check's inputs with them, so that a ``wall_too_close`` can be set against the truth.
 RECORDED_TOPICS = [
     "vehicle.telemetry",
     "safety.*",
     "mission.lifecycle",
     "sim.truth",
     "sensors.ping1d",
+    "sensors.sonar",
 ]
 #: How far before a ``wall_too_close`` the truth is searched: the hold (1 s) and the
 #: supervisor's reaction time.
@@ -211,6 +213,9 @@ def _overrides(seed: int, opts: Options, directory: Path) -> dict[str, Any]:
         more["ops.recording.enabled"] = True
         more["ops.recording.directory"] = str(directory / "recording")
         more["ops.recording.topics"] = RECORDED_TOPICS
+        # the bench config switches the sim-only truth off; the analysis needs it (the app
+        # only records it: nothing in the control path reads it)
+        more["sim.endpoints.autopilot.ground_truth"] = True
     return more
 
 

@@ -177,6 +177,15 @@ def format_status(data: Mapping[str, Any]) -> str:
             + f"  active: {', '.join(safety.get('active') or []) or 'none'}"
             + (f"  failsafes: {counts}" if counts else "")
         )
+        check = safety.get("thrusters")
+        if check:  # how near the dead-thruster detector came to firing (none: it is off)
+            lowest = check.get("lowest_yaw_authority")
+            lines.append(
+                f"  thruster check: {check.get('turn_samples', 0)} turn samples, lowest yaw"
+                f" authority {'- (no median yet)' if lowest is None else f'{lowest:.3f}'},"
+                f" longest roll {_fmt(check.get('highest_roll_s'), ' s', 2)}"
+                + (f", {check['untimed']} untimed" if check.get("untimed") else "")
+            )
     last = data.get("last_failsafe")
     if last:
         lines.append(

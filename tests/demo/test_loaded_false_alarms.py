@@ -17,6 +17,8 @@ from pathlib import Path
 
 import pytest
 
+from rovapp.bench.stack import bench_config
+from rovapp.config import load_config
 from rovapp.demo import load_rows as rows
 from rovapp.demo import loaded_false_alarms as lfa
 from rovapp.demo import service_watch as watch
@@ -449,3 +451,20 @@ def test_a_real_child_runs_in_its_own_group_and_is_gone_afterwards() -> None:
     assert (stopped.how, stopped.returncode) == ("terminated", -signal.SIGTERM)
     with pytest.raises(ProcessLookupError):
         os.kill(proc.pid, 0)
+
+
+def test_a_recorded_run_records_the_truth_and_the_wall_checks_inputs(tmp_path: Path) -> None:
+    """The bench config switches the simulator's truth off; a recorded run turns it back on."""
+    repo = Path(__file__).resolve().parents[2]
+
+    def options(record: bool) -> lfa.Options:
+        return lfa.Options(repo / "config.toml", 0, 1, 600.0, 60.0, record)
+
+    more = lfa._overrides(3, options(True), tmp_path)
+    assert more["sim.endpoints.autopilot.ground_truth"] is True
+    assert {"sim.truth", "sensors.ping1d", "sensors.sonar"} <= set(more["ops.recording.topics"])
+    config = bench_config(repo / "config.toml", tmp_path, more)
+    assert load_config(config).root.sim.endpoints.autopilot.ground_truth
+    bare = lfa._overrides(3, options(False), tmp_path)
+    assert "sim.endpoints.autopilot.ground_truth" not in bare
+    assert "ops.recording.enabled" not in bare

@@ -9,8 +9,9 @@ import pytest
 from pydantic import ValidationError
 
 from rovapp.config import ConfigError, parse_config
-from rovapp.messages import MavlinkTelemetry, Topics
+from rovapp.messages import MavlinkTelemetry, SafetyStatus, Topics
 from rovapp.ops.encoding import builtin_topics, dumps, select_topics
+from rovapp.ops.replay import from_jsonable
 from rovapp.ops.status import format_status, status_snapshot
 from rovapp.safety.config import Reaction, SafetyConfig, ThrusterWatchConfig
 from rovapp.safety.thrusters import HORIZONTAL, ThrusterWatch, efforts
@@ -161,6 +162,11 @@ async def test_supervisor_disarms_on_a_dead_thruster_and_counts_it() -> None:
     shown = format_status(status_snapshot(rig.bus, rig.clock, {}))
     assert "failsafes: thruster_fault 1" in shown
     assert "last failsafe: thruster_fault:thruster5 -> disarm (active) roll -6.0 deg" in shown
+    # and how near each test came: the roll count reached the hold, no turn was judged
+    check = status[-1].thrusters
+    assert check is not None and check.turn_samples == 0 and check.lowest_yaw_authority is None
+    assert check.highest_roll_s >= C.roll_hold_s
+    assert "thruster check: 0 turn samples, lowest yaw authority - (no median yet)" in shown
     recorded = {t.name for t in select_topics(["*"], builtin_topics())}
     assert {Topics.FAILSAFE.name, Topics.SAFETY.name} <= recorded
     assert json.loads(dumps(events[0]))["fault"] == "thruster_fault"
@@ -169,6 +175,32 @@ async def test_supervisor_disarms_on_a_dead_thruster_and_counts_it() -> None:
 def test_the_detector_can_be_switched_off() -> None:
     rig = Rig(SafetyConfig(thrusters=ThrusterWatchConfig(enabled=False)))
     assert rig.sup.thrusters is None
+    assert rig.sup.status(0.0).thrusters is None
+    assert "thruster check" not in format_status(status_snapshot(rig.bus, rig.clock, {}))
+
+
+def test_the_status_carries_the_detector_margins_and_they_survive_a_recording() -> None:
+    """`rovapp status` (and the recording) show how near a healthy turn came to firing."""
+    rig = Rig()
+    sub = rig.bus.queue(Topics.SAFETY, "test", 64)
+    for kind, t, fields in _turn_sequence():
+        name = "ATTITUDE" if kind == "attitude" else "SERVO_OUTPUT_RAW"
+        rig.bus.publish(Topics.TELEMETRY, MavlinkTelemetry(100.0 + t, name, fields))
+        rig.feed(100.0 + t)
+        rig.sup.check(100.0 + t)
+    watch = rig.sup.thrusters
+    assert watch is not None and watch.turn_samples >= C.yaw_samples
+    last = None
+    while (msg := sub.poll()) is not None:
+        last = msg
+    assert last is not None and last.thrusters is not None  # published once a second
+    assert 0 < last.thrusters.turn_samples <= watch.turn_samples
+    assert last.thrusters.lowest_yaw_authority == pytest.approx(1.0, abs=0.01)
+    now = rig.sup.status(110.0).thrusters
+    assert now is not None and now.turn_samples == watch.turn_samples
+    shown = format_status(status_snapshot(rig.bus, rig.clock, {}))
+    assert f"thruster check: {watch.turn_samples} turn samples, lowest yaw authority 1.0" in shown
+    assert from_jsonable(SafetyStatus, json.loads(dumps(last))) == last
 
 
 # -- whose time: the autopilot's clock, not the arrival stamps --------------------------------
