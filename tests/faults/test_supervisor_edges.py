@@ -23,6 +23,7 @@ from rovapp.messages import (
     SensorHealth,
     SensorState,
     SonarScan,
+    ThrusterCheck,
     Topics,
 )
 from rovapp.safety.config import Reaction, SafetyConfig, SensorWatchConfig, ThrusterWatchConfig
@@ -855,7 +856,13 @@ def test_the_status_names_the_faults_the_counts_and_the_mission() -> None:
     assert (last.active, last.counts) == (("depth_limit:depth",), {"depth_limit": 2})
     now = rig.sup.status(1.75)
     assert now == SafetyStatus(
-        1.75, "neutral", True, False, ("depth_limit:depth",), {"depth_limit": 2}
+        1.75,
+        "neutral",
+        True,
+        False,
+        ("depth_limit:depth",),
+        {"depth_limit": 2},
+        ThrusterCheck(0, None, 0.0, 0),  # no telemetry: no turn judged, no roll counted
     )
     cleared = [e for e in rig.sup.events if not e.active]
     assert [(e.stamp, e.fault) for e in cleared] == [(1.5, "depth_limit")]
