@@ -18,7 +18,7 @@ HEADER = (
     "| seed | load | result | mission wall s | circuits | failsafes | turn samples"
     " | lowest yaw authority | longest roll s | ATTITUDE late p50/p99/max ms"
     " | longest ATTITUDE period ms | longest watchdog gap s | CPU: each load / app / sim"
-    " | host busy | closest true wall m |\n"
+    " | host busy | true wall m at wall_too_close |\n"
     "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"
 )
 
@@ -58,6 +58,13 @@ def _f(value: float | None, digits: int = 1) -> str:
     return "-" if value is None or math.isnan(value) else f"{value:.{digits}f}"
 
 
+def _episodes(walls: WallTruth | None) -> str:
+    """The closest true distance before each ``wall_too_close``; "none"; "-" without truth."""
+    if walls is None:
+        return "-"
+    return ", ".join(_f(e.true_closest_m, 2) for e in walls.episodes) or "none"
+
+
 def format_row(r: RunResult) -> str:
     """``r`` as one markdown table row (see :data:`HEADER`)."""
     kinds: dict[str, int] = {}
@@ -86,7 +93,7 @@ def format_row(r: RunResult) -> str:
         _f(r.watchdog_gap_s),
         f"{loads} / {_f(r.app_cpu, 2)} / {_f(r.sim_cpu, 2)}",
         "-" if r.host_busy is None else f"{r.host_busy * 100:.0f} %",
-        "-" if r.walls is None else _f(r.walls.closest_m, 2),
+        _episodes(r.walls),
     ]
     return "| " + " | ".join(cells) + " |"
 

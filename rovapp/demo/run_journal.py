@@ -215,15 +215,15 @@ class WallEpisode:
 
 @dataclass(frozen=True)
 class WallTruth:
-    """The ground truth of the wall distance over a run (from the START on).
+    """The ground truth recorded over a run (from the START on), against each wall check.
 
-    ``closest_m`` is the closest true distance while the vehicle followed a wall (truth label
-    0: the forward beam saw the same wall as the side one; corners bring the next wall close
-    by design); ``episodes`` one entry per ``wall_too_close`` activation.
+    ``samples`` truth messages; one :class:`WallEpisode` per ``wall_too_close`` activation. No
+    run-wide "closest wall" is given: the truth's wall is the one the side beam sees, which
+    at a corner (the vehicle nose-on to the next wall, slewed) is the wall ahead, close by
+    design and the front net's business, not the wall check's.
     """
 
     samples: int
-    closest_m: float
     episodes: tuple[WallEpisode, ...]
 
 
@@ -268,5 +268,4 @@ def wall_truth(
         )
         for f in faults
     )
-    following = _closest(t.wall_distance_m for t in truths if t.label == 0)
-    return WallTruth(len(truths), following, episodes)
+    return WallTruth(len(truths), episodes)

@@ -264,16 +264,18 @@ class SafetyConfig(StrictModel):
         gt=0,
         le=180,
         description="readings while the heading swung more than this within wall_turn_window_s"
-        " do not count if the mission turned within it (scan, align, turn, reacquire): a corner"
-        " turn (~90°) brings the next wall into the side beams, down to ~0.3 m for ~3 s,"
-        " receding; a push while following a wall counts however far it swings",
+        " do not count if the mission turned within it (scan, align, reacquire); the corner"
+        " turn itself never counts: it brings the next wall into the side beams, down to"
+        " ~0.3 m, receding after it; a push while following a wall counts however far it swings",
     )
     wall_turn_window_s: float = Field(
         3.0,
         gt=0,
         le=60,
-        description="the window of wall_turn_deg, s: long enough that the heading settling out"
-        " of a turn (still receding from the new wall) does not count as steady",
+        description="readings for this long after the corner turn do not count, nor within it"
+        " after a swing of wall_turn_deg, s: long enough for the reacquisition to pull away from"
+        " the new wall (it is 0.47 m off 0.5 s after the turn) and for a heading settling out"
+        " of a turn not to count as steady",
     )
     surface_heave: float = Field(
         0.5, gt=0, le=1, description="climb command of the surface reaction (of full stick)"

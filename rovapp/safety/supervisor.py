@@ -34,7 +34,7 @@ from rovapp.safety.config import FaultRule, Reaction, SafetyConfig
 from rovapp.safety.gate import GateMode, SafetyGate
 from rovapp.safety.protocols import MissionControl, SupervisedLink, SupervisedOutput
 from rovapp.safety.thrusters import ThrusterWatch
-from rovapp.safety.wall import MISSION_TURNS, WallWatch
+from rovapp.safety.wall import CORNER_TURN, MISSION_TURNS, WallWatch
 from rovapp.safety.watch import RebootWatch, SensorWatch, leak_reported
 
 __all__ = [
@@ -350,8 +350,11 @@ class SafetySupervisor:
         if depth is not None and depth.depth_m > c.max_depth_m:
             found[("depth_limit", "depth")] = (r.depth_limit, f"{depth.depth_m:.2f} m")
         if c.min_wall_distance_m > 0:
-            if getattr(self.mission, "phase", None) in MISSION_TURNS:
+            phase = getattr(self.mission, "phase", None)
+            if phase in MISSION_TURNS:
                 self.wall.mission_turning(now)
+            if phase == CORNER_TURN:
+                self.wall.mission_cornering(now)
             close = self.wall.check(now, self.bus.last(Topics.SONAR), self.bus.last(Topics.PING1D))
             if close is not None:
                 found[("wall_too_close", "wall")] = (r.wall_too_close, close)

@@ -11,13 +11,21 @@ Ping1D reports nothing inside its blind zone, and reads 0.17 m less than the son
 normal 0.5-0.7 m must not hold an episode: it clears at the plain hysteresis.) And a corner
 turn swings the next wall into the side beams, close by design of the corner (the mission's
 front-distance net turns at ``front_stop_m``) and receding as the wall-distance behaviour takes
-over: readings taken while the heading swung more than ``wall_turn_deg`` within
-``wall_turn_window_s`` do not count — if the mission turned the vehicle on purpose within that
-window (:data:`MISSION_TURNS`). The swing alone cannot tell a corner from a push: a current or a
-collision that slews the vehicle onto the wall it follows swings the heading too, and then the
-ranges are what matters. The ranges cannot tell them apart either (in a turn the side beams
-close on the next wall, down to ``front_stop_m``, just as in a push), so the mission's phase
-does: a swing while it follows a wall (or approaches one, or changes depth) is a push.
+over. So readings do not count during the mission's corner turn (:data:`CORNER_TURN`) and for
+``wall_turn_window_s`` after it: the turn ends when the heading is on the next wall's, often
+still within 0.45 m of that wall, and the reacquisition pulls away from it (wall-clock runs
+against ``rovapp sim``, ground truth: 0.36-0.43 m from the sonar head through the turn, 0.47 m
+0.5 s after its end). Judged by the heading swing instead, a turn that crept onto its heading
+(under 30° in the last 3 s) with the wall still close fired ``wall_too_close`` 1 s later, in
+about 1 wall-clock run in 9. Besides, readings taken while the heading swung more than
+``wall_turn_deg`` within ``wall_turn_window_s`` do not count if the mission turned the vehicle
+on purpose within that window (:data:`MISSION_TURNS`: the initial scan and alignment, the
+reacquisition's own heading corrections). The swing alone cannot tell a corner from a push: a
+current or a collision that slews the vehicle onto the wall it follows swings the heading too,
+and then the ranges are what matters. The ranges cannot tell them apart either (in a turn the
+side beams close on the next wall, down to ``front_stop_m``, just as in a push), so the
+mission's phase does: a swing while it follows a wall (or approaches one, or changes depth) is
+a push.
 """
 
 from __future__ import annotations
@@ -28,11 +36,13 @@ from collections import deque
 from rovapp.messages import RangeReading, SonarScan
 from rovapp.safety.config import SafetyConfig
 
-__all__ = ["MISSION_TURNS", "WallWatch"]
+__all__ = ["CORNER_TURN", "MISSION_TURNS", "WallWatch"]
 
 #: Mission phases (:class:`rovapp.mission.Phase` values) that turn the vehicle on purpose: the
 #: initial scan and alignment, the corner turn and the reacquisition of the next wall.
 MISSION_TURNS = frozenset({"scan", "align", "turn", "reacquire"})
+#: The corner turn (a :class:`rovapp.mission.Phase` value): the next wall is close by design.
+CORNER_TURN = "turn"
 
 #: (stamp, degrees) kept for the turn window; bounded in case nobody prunes it.
 _HEADINGS_KEPT = 4096
@@ -53,6 +63,7 @@ class WallWatch:
         self._close_since: float | None = None
         self._headings: deque[tuple[float, float]] = deque(maxlen=_HEADINGS_KEPT)
         self._mission_turned = -math.inf
+        self._cornered = -math.inf
 
     def heading(self, stamp: float, deg: float) -> None:
         """Offer one heading reading (degrees) for the turn window."""
@@ -62,6 +73,10 @@ class WallWatch:
         """The mission turns the vehicle on purpose at ``stamp`` (a phase in MISSION_TURNS)."""
         self._mission_turned = stamp
 
+    def mission_cornering(self, stamp: float) -> None:
+        """The mission is in its corner turn at ``stamp`` (the phase :data:`CORNER_TURN`)."""
+        self._cornered = stamp
+
     def check(self, now: float, scan: SonarScan | None, ping: RangeReading | None) -> str | None:
         """The fault's detail once the wall has been too close for ``wall_hold_s``, else None.
 
@@ -69,10 +84,12 @@ class WallWatch:
         """
         c = self.config
         ranges = self._wall_ranges(now, scan, ping)
-        # A swing counts as a turn only if the mission turned within the window (its settling
-        # out included); without one it is a push, and the readings count.
+        # The corner turn and the window after it never count (the next wall is close by
+        # design). Elsewhere a swing counts as a turn only if the mission turned within the
+        # window (its settling out included); without one it is a push, and the readings count.
+        cornering = now - self._cornered <= c.wall_turn_window_s
         turned = now - self._mission_turned <= c.wall_turn_window_s
-        turning = turned and self._heading_swing(now) > c.wall_turn_deg
+        turning = cornering or (turned and self._heading_swing(now) > c.wall_turn_deg)
         near = [(d, what) for d, what, clear in ranges if d < clear]
         if turning or not near:
             self._close_since = None

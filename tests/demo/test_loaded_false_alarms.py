@@ -110,7 +110,7 @@ def test_a_row_has_every_column_of_the_header() -> None:
         app_cpu=0.2,
         sim_cpu=0.3,
         host_busy=0.996,
-        walls=WallTruth(3000, 0.5512, ()),
+        walls=WallTruth(3000, (WallEpisode(50.0, "0.41 m", 1.5, 0.3949, 0.43),)),
     )
     header = _cells(rows.HEADER.splitlines()[0])
     assert _cells(rows.format_row(r)) == [
@@ -128,7 +128,7 @@ def test_a_row_has_every_column_of_the_header() -> None:
         "2.6",
         "0.81+0.79 / 0.20 / 0.30",
         "100 %",
-        "0.55",
+        "0.39",
     ]
     assert len(header) == len(_cells(rows.format_row(r)))
     assert r.raised and not r.completed
@@ -334,11 +334,12 @@ def test_wall_truth_sets_each_wall_too_close_against_the_truth_before_it() -> No
     )
     w = wall_truth(messages, 10.0, 1.5)
     assert w is not None and w.samples == 730
-    assert w.closest_m == pytest.approx(0.40)  # the corner's 0.3 m does not count
     assert w.episodes == (
         WallEpisode(52.0, "0.41 m (sonar 180°)", 1.5, pytest.approx(0.40), 0.43),
         WallEpisode(80.0, "0.31 m (ping1d)", 1.5, pytest.approx(0.8), 0.31),
     )
+    assert _cells(rows.format_row(rows.RunResult(0, 0, walls=w)))[-1] == "0.40, 0.80"
+    assert _cells(rows.format_row(rows.RunResult(0, 0, walls=WallTruth(9, ()))))[-1] == "none"
     notes = rows.wall_notes(rows.RunResult(0, 0, walls=w))
     assert notes[1] == (
         "wall_too_close on 0.31 m (ping1d): in the 1.5 s before it the closest true distance"

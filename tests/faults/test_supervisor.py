@@ -179,9 +179,46 @@ def test_readings_while_turning_do_not_count() -> None:
     rig.mission.phase = "follow"  # the settling-out still counts as the turn's (window)
     rig.run(4.05, 8.5, sonar=0.35, heading=225.0)  # steady: the 3 s window, then the 1 s hold
     assert [e.fault for e in rig.sup.events] == ["wall_too_close"]
-    # At most wall_turn_deg = 30° of swing in the last 3 s from 6.33 s (the heading 3 s
-    # before reached 195°), then 1 s of hold.
-    assert 7.3 <= rig.sup.events[0].stamp <= 7.5
+    # The turn's last check at 4.0 s, wall_turn_window_s = 3 s, then 1 s of hold (one 50 ms
+    # cycle of float slack).
+    assert 8.05 - 1e-6 <= rig.sup.events[0].stamp <= 8.1 + 1e-6
+
+
+def _corner(rig: Rig, recede: bool) -> None:
+    """A corner turn as a wall-clock run flew it: 60° in 1 s, then a creep of 25° in 2.5 s.
+
+    The next wall at 0.40 m through the turn; then the reacquisition at the same 0.40 m for
+    1 s and, with ``recede``, away to 0.80 m over 2 s (else it stays at 0.40 m).
+    """
+    rig.run(0.0, 1.0, heading=180.0)
+    rig.mission.phase = "turn"
+    t = 1.05
+    while t <= 4.5 + 1e-9:
+        k = t - 1.0
+        deg = 180.0 + (60.0 * k if k <= 1.0 else 60.0 + 10.0 * (k - 1.0))
+        rig.feed(t, sonar=0.40, ping=0.40, heading=deg)
+        rig.sup.check(t)
+        t += 0.05
+    rig.mission.phase = "reacquire"
+    while t <= 12.0 + 1e-9:
+        k = min(1.0, max(0.0, (t - 5.5) / 2.0)) if recede else 0.0
+        d = 0.40 + 0.40 * k
+        rig.feed(t, sonar=d, ping=d, heading=265.0)
+        rig.sup.check(t)
+        t += 0.05
+
+
+def test_a_corner_turn_that_creeps_onto_its_heading_with_the_wall_close_is_no_fault() -> None:
+    """Found by the wall-clock false-alarm sweep (ground truth recorded): the turn ended with
+    under 30° of swing in its last 3 s and the new wall still at 0.40 m; judged by the swing,
+    the readings counted 1 s before the reacquisition pulled away, and the mission paused."""
+    rig = Rig()
+    _corner(rig, recede=True)
+    assert not rig.sup.events
+    stuck = Rig()  # ... but a reacquisition that never pulls away is judged after the window
+    _corner(stuck, recede=False)
+    assert [e.fault for e in stuck.sup.events] == ["wall_too_close"]
+    assert 4.5 + 3.0 + 1.0 - 1e-6 <= stuck.sup.events[0].stamp <= 8.6 + 1e-6
 
 
 def _swing(rig: Rig, phase: str, closing: bool) -> None:
