@@ -264,18 +264,26 @@ class SafetyConfig(StrictModel):
         gt=0,
         le=180,
         description="readings while the heading swung more than this within wall_turn_window_s"
-        " do not count if the mission turned within it (scan, align, reacquire); the corner"
-        " turn itself never counts: it brings the next wall into the side beams, down to"
-        " ~0.3 m, receding after it; a push while following a wall counts however far it swings",
+        " do not count if the mission turned within it (scan, align, turn, reacquire): a corner"
+        " turn (~90°) brings the next wall into the side beams, down to ~0.36 m, receding after"
+        " it; a push while following a wall counts however far it swings",
+    )
+    wall_corner_m: float = Field(
+        0.35,
+        ge=0,
+        le=10,
+        description="in the corner turn and wall_turn_window_s after it only a wall nearer than"
+        " this (and min_wall_distance_m) starts a close episode: the turn ends with the next"
+        " wall ~0.4 m off (0.36-0.43 m measured), the reacquisition pulls away from it; 0.35 m"
+        " is just outside the Ping360's 0.3 m blanking",
     )
     wall_turn_window_s: float = Field(
         3.0,
         gt=0,
         le=60,
-        description="readings for this long after the corner turn do not count, nor within it"
-        " after a swing of wall_turn_deg, s: long enough for the reacquisition to pull away from"
-        " the new wall (it is 0.47 m off 0.5 s after the turn) and for a heading settling out"
-        " of a turn not to count as steady",
+        description="the window of wall_turn_deg and, after the corner turn, of wall_corner_m,"
+        " s: long enough for the reacquisition to pull away from the new wall (0.47 m off 0.5 s"
+        " after the turn) and for a heading settling out of a turn not to count as steady",
     )
     surface_heave: float = Field(
         0.5, gt=0, le=1, description="climb command of the surface reaction (of full stick)"

@@ -11,16 +11,17 @@ Ping1D reports nothing inside its blind zone, and reads 0.17 m less than the son
 normal 0.5-0.7 m must not hold an episode: it clears at the plain hysteresis.) And a corner
 turn swings the next wall into the side beams, close by design of the corner (the mission's
 front-distance net turns at ``front_stop_m``) and receding as the wall-distance behaviour takes
-over. So readings do not count during the mission's corner turn (:data:`CORNER_TURN`) and for
-``wall_turn_window_s`` after it: the turn ends when the heading is on the next wall's, often
-still within 0.45 m of that wall, and the reacquisition pulls away from it (wall-clock runs
-against ``rovapp sim``, ground truth: 0.36-0.43 m from the sonar head through the turn, 0.47 m
-0.5 s after its end). Judged by the heading swing instead, a turn that crept onto its heading
-(under 30° in the last 3 s) with the wall still close fired ``wall_too_close`` 1 s later, in
-about 1 wall-clock run in 9. Besides, readings taken while the heading swung more than
-``wall_turn_deg`` within ``wall_turn_window_s`` do not count if the mission turned the vehicle
-on purpose within that window (:data:`MISSION_TURNS`: the initial scan and alignment, the
-reacquisition's own heading corrections). The swing alone cannot tell a corner from a push: a
+over. So readings taken while the heading swung more than ``wall_turn_deg`` within
+``wall_turn_window_s`` do not count if the mission turned the vehicle on purpose within that
+window (:data:`MISSION_TURNS`). And in the corner turn itself (:data:`CORNER_TURN`) and for
+``wall_turn_window_s`` after it, only a wall closer than ``wall_corner_m`` (0.35 m, just
+outside the blanking) starts an episode: the turn ends when the heading is on the next wall's,
+often still within 0.45 m of that wall, and the reacquisition pulls away from it (wall-clock
+runs against ``rovapp sim``, ground truth: 0.36-0.43 m from the sonar head through the turn,
+0.47 m 0.5 s after its end). With the swing alone, a turn that crept onto its heading (under
+30° in the last 3 s) with the wall still at ~0.4 m fired ``wall_too_close`` 1 s later, in
+about 1 wall-clock run in 9; a vehicle that ends a turn inside the blanking (a dead thruster's
+drift) is still caught. The swing alone cannot tell a corner from a push: a
 current or a collision that slews the vehicle onto the wall it follows swings the heading too,
 and then the ranges are what matters. The ranges cannot tell them apart either (in a turn the
 side beams close on the next wall, down to ``front_stop_m``, just as in a push), so the
@@ -84,18 +85,20 @@ class WallWatch:
         """
         c = self.config
         ranges = self._wall_ranges(now, scan, ping)
-        # The corner turn and the window after it never count (the next wall is close by
-        # design). Elsewhere a swing counts as a turn only if the mission turned within the
-        # window (its settling out included); without one it is a push, and the readings count.
-        cornering = now - self._cornered <= c.wall_turn_window_s
+        # A swing counts as a turn only if the mission turned within the window (its settling
+        # out included); without one it is a push, and the readings count.
         turned = now - self._mission_turned <= c.wall_turn_window_s
-        turning = cornering or (turned and self._heading_swing(now) > c.wall_turn_deg)
+        turning = turned and self._heading_swing(now) > c.wall_turn_deg
         near = [(d, what) for d, what, clear in ranges if d < clear]
         if turning or not near:
             self._close_since = None
             return None
         if self._close_since is None:
-            if not any(d < c.min_wall_distance_m for d, _ in near):
+            # In the corner turn and the window after it the next wall is close by design:
+            # only a wall inside wall_corner_m starts an episode there.
+            cornering = now - self._cornered <= c.wall_turn_window_s
+            limit = min(c.wall_corner_m, c.min_wall_distance_m) if cornering else None
+            if not any(d < (c.min_wall_distance_m if limit is None else limit) for d, _ in near):
                 return None  # in a hysteresis band, but no close episode to continue
             self._close_since = now
         if now - self._close_since < c.wall_hold_s:

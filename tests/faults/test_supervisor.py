@@ -221,6 +221,20 @@ def test_a_corner_turn_that_creeps_onto_its_heading_with_the_wall_close_is_no_fa
     assert 4.5 + 3.0 + 1.0 - 1e-6 <= stuck.sup.events[0].stamp <= 8.6 + 1e-6
 
 
+def test_a_corner_turn_that_ends_inside_wall_corner_m_is_a_fault() -> None:
+    """A dead thruster's drift: the turn ends with the wall at the blanking's edge (0.30 m)."""
+    rig = Rig()
+    rig.run(0.0, 1.0, heading=180.0)
+    rig.mission.phase = "turn"
+    rig.run(1.05, 4.0, sonar=0.40, heading=270.0)  # on the heading: no swing to excuse it
+    rig.mission.phase = "reacquire"
+    rig.run(4.05, 4.5, sonar=0.40, heading=270.0)
+    assert not rig.sup.events  # 0.40 m: the corner's wall, close by design
+    rig.run(4.55, 6.0, sonar=0.30, heading=270.0)
+    assert [e.detail for e in rig.sup.events] == ["0.30 m (sonar 180°)"]
+    assert 5.55 - 1e-6 <= rig.sup.events[0].stamp <= 5.6 + 1e-6  # the 1 s hold
+
+
 def _swing(rig: Rig, phase: str, closing: bool) -> None:
     """1 s steady, then 1.5 s swinging 40° at 0.35 m (closing from 0.6 m, or sitting there)."""
     rig.run(0.0, 1.0)
