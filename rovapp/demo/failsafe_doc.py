@@ -92,7 +92,7 @@ def format_table(results: Sequence[ScenarioResult]) -> str:
         f"{w.wall_corner_m:g}` starts an episode: a turn ends with the next wall ~0.4 m off",
         "(0.36-0.43 m measured) and the reacquisition pulls away from it; a turn that crept",
         "onto its heading, with no swing left to excuse it, paused wall-clock missions before",
-        "(\"Under CPU load\" below). The",
+        '("Under CPU load" below). The',
         "Ping1D's own blind zone (0.5 m: the original Ping's published minimum range, which",
         "the simulator models; docs/sensors.md) lies above the threshold, so the sonar alone",
         "sees the push. Other failsafes in",

@@ -269,13 +269,13 @@ class SafetyConfig(StrictModel):
         " it; a push while following a wall counts however far it swings",
     )
     wall_corner_m: float = Field(
-        0.35,
+        0.32,
         ge=0,
         le=10,
         description="in the corner turn and wall_turn_window_s after it only a wall nearer than"
         " this (and min_wall_distance_m) starts a close episode: the turn ends with the next"
-        " wall ~0.4 m off (0.36-0.43 m measured), the reacquisition pulls away from it; 0.35 m"
-        " is just outside the Ping360's 0.3 m blanking",
+        " wall ~0.4 m off (0.36-0.43 m measured; tuned gains come to 0.32-0.35 m), the"
+        " reacquisition pulls away from it; the Ping360 reads 0.30 m at its blanking's edge",
     )
     wall_turn_window_s: float = Field(
         3.0,

@@ -14,19 +14,20 @@ front-distance net turns at ``front_stop_m``) and receding as the wall-distance 
 over. So readings taken while the heading swung more than ``wall_turn_deg`` within
 ``wall_turn_window_s`` do not count if the mission turned the vehicle on purpose within that
 window (:data:`MISSION_TURNS`). And in the corner turn itself (:data:`CORNER_TURN`) and for
-``wall_turn_window_s`` after it, only a wall closer than ``wall_corner_m`` (0.35 m, just
-outside the blanking) starts an episode: the turn ends when the heading is on the next wall's,
-often still within 0.45 m of that wall, and the reacquisition pulls away from it (wall-clock
-runs against ``rovapp sim``, ground truth: 0.36-0.43 m from the sonar head through the turn,
-0.47 m 0.5 s after its end). With the swing alone, a turn that crept onto its heading (under
-30° in the last 3 s) with the wall still at ~0.4 m fired ``wall_too_close`` 1 s later, in
-about 1 wall-clock run in 9; a vehicle that ends a turn inside the blanking (a dead thruster's
-drift) is still caught. The swing alone cannot tell a corner from a push: a
-current or a collision that slews the vehicle onto the wall it follows swings the heading too,
-and then the ranges are what matters. The ranges cannot tell them apart either (in a turn the
-side beams close on the next wall, down to ``front_stop_m``, just as in a push), so the
-mission's phase does: a swing while it follows a wall (or approaches one, or changes depth) is
-a push.
+``wall_turn_window_s`` after it, only a wall closer than ``wall_corner_m`` (0.32 m: the
+blanking's edge reads 0.30 m) starts an episode: the turn ends when the heading is on the next
+wall's, often still within 0.45 m of that wall, and the reacquisition pulls away from it
+(wall-clock runs against ``rovapp sim``, ground truth: 0.36-0.43 m from the sonar head through
+the turn, 0.47 m 0.5 s after its end; the fair comparison's tuned IT2 gains come to 0.32-0.35 m,
+which a 0.35 m limit paused and then aborted on ``hold_timeout``). With the swing alone, a turn
+that crept onto its heading (under 30° in the last 3 s) with the wall still at ~0.4 m fired
+``wall_too_close`` 1 s later, in about 1 wall-clock run in 9; a vehicle that ends a turn inside
+the blanking (a dead thruster's drift) is still caught. The swing alone cannot tell a corner
+from a push: a current or a collision that slews the vehicle onto the wall it follows swings
+the heading too, and then the ranges are what matters. The ranges cannot tell them apart
+either (in a turn the side beams close on the next wall, down to ``front_stop_m``, just as in
+a push), so the mission's phase does: a swing while it follows a wall (or approaches one, or
+changes depth) is a push.
 """
 
 from __future__ import annotations
