@@ -199,7 +199,8 @@ def test_the_status_carries_the_detector_margins_and_they_survive_a_recording() 
     now = rig.sup.status(110.0).thrusters
     assert now is not None and now.turn_samples == watch.turn_samples
     shown = format_status(status_snapshot(rig.bus, rig.clock, {}))
-    assert f"thruster check: {watch.turn_samples} turn samples, lowest yaw authority 1.0" in shown
+    shown_samples = last.thrusters.turn_samples  # the status shows what was published
+    assert f"thruster check: {shown_samples} turn samples, lowest yaw authority 1.0" in shown
     assert from_jsonable(SafetyStatus, json.loads(dumps(last))) == last
 
 
