@@ -240,24 +240,21 @@ def wall_truth(
     ``None`` when no ground truth was recorded (a run against a real autopilot, or a
     recording without ``sim.truth``). Stamps are the app's own (arrival) stamps throughout.
     """
-    truths = [
-        m.message for m in messages if isinstance(m.message, SimTruth) and m.message.stamp >= since
-    ]
+    truths: list[SimTruth] = []
+    pings: list[RangeReading] = []
+    faults: list[FailsafeEvent] = []
+    for m in messages:  # one pass: a recording holds ~50 messages a second
+        msg = m.message
+        if getattr(msg, "stamp", -math.inf) < since:
+            continue
+        if isinstance(msg, SimTruth):
+            truths.append(msg)
+        elif isinstance(msg, RangeReading):
+            pings.append(msg)
+        elif isinstance(msg, FailsafeEvent) and msg.active and msg.fault == "wall_too_close":
+            faults.append(msg)
     if not truths:
         return None
-    pings = [
-        m.message
-        for m in messages
-        if isinstance(m.message, RangeReading) and m.message.stamp >= since
-    ]
-    faults = [
-        m.message
-        for m in messages
-        if isinstance(m.message, FailsafeEvent)
-        and m.message.active
-        and m.message.fault == "wall_too_close"
-        and m.message.stamp >= since
-    ]
     episodes = tuple(
         WallEpisode(
             f.stamp,

@@ -29,7 +29,7 @@ from typing import Any, Literal
 from rovapp.bus import BoundedQueue, Bus
 from rovapp.clock import Clock, next_tick
 from rovapp.logs import get_logger
-from rovapp.messages import FailsafeEvent, SafetyStatus, SensorHealth, ThrusterCheck, Topics
+from rovapp.messages import FailsafeEvent, SafetyStatus, SensorHealth, Topics
 from rovapp.safety.config import FaultRule, Reaction, SafetyConfig
 from rovapp.safety.gate import GateMode, SafetyGate
 from rovapp.safety.protocols import MissionControl, SupervisedLink, SupervisedOutput
@@ -476,17 +476,7 @@ class SafetySupervisor:
         aborted = bool(getattr(self.mission, "aborted", False))
         output = "disarmed" if self._disarm else self.gate.mode.value
         active = tuple(sorted(f"{k}:{s}" for k, s in self.active))
-        watch = self.thrusters
-        check = (
-            None
-            if watch is None
-            else ThrusterCheck(
-                watch.turn_samples,
-                watch.lowest_authority if math.isfinite(watch.lowest_authority) else None,
-                watch.highest_roll_s,
-                watch.untimed,
-            )
-        )
+        check = None if self.thrusters is None else self.thrusters.check()
         return SafetyStatus(now, output, held, aborted, active, dict(self.counts), check)
 
     def _publish_status(self, now: float) -> None:

@@ -43,6 +43,7 @@ import statistics
 from collections import deque
 from collections.abc import Mapping
 
+from rovapp.messages import ThrusterCheck
 from rovapp.safety.config import ThrusterWatchConfig
 
 __all__ = ["HORIZONTAL", "ThrusterWatch", "efforts", "servo_pwm"]
@@ -128,6 +129,11 @@ class ThrusterWatch:
         #: roll count seen (false-alarm margins of fault-free runs).
         self.lowest_authority = math.inf
         self.highest_roll_s = 0.0
+
+    def check(self) -> ThrusterCheck:
+        """The margins as published in ``SafetyStatus.thrusters`` (no median yet: ``None``)."""
+        lowest = self.lowest_authority if math.isfinite(self.lowest_authority) else None
+        return ThrusterCheck(self.turn_samples, lowest, self.highest_roll_s, self.untimed)
 
     # -- feeding ------------------------------------------------------------------------------
     def offer_attitude(self, fields: Mapping[str, float], stamp: float) -> None:

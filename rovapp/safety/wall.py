@@ -98,8 +98,10 @@ class WallWatch:
             # In the corner turn and the window after it the next wall is close by design:
             # only a wall inside wall_corner_m starts an episode there.
             cornering = now - self._cornered <= c.wall_turn_window_s
-            limit = min(c.wall_corner_m, c.min_wall_distance_m) if cornering else None
-            if not any(d < (c.min_wall_distance_m if limit is None else limit) for d, _ in near):
+            limit = c.min_wall_distance_m
+            if cornering:
+                limit = min(c.wall_corner_m, limit)
+            if not any(d < limit for d, _ in near):
                 return None  # in a hysteresis band, but no close episode to continue
             self._close_since = now
         if now - self._close_since < c.wall_hold_s:
