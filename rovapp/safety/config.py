@@ -173,7 +173,8 @@ class ThrusterWatchConfig(StrictModel):
         le=2,
         description="... and a yaw effort that stayed within this for 0.3 s (simulator: steady "
         "turns wobble 0.02-0.04, also with a horizontal lost; turns sampled while the effort "
-        "moved more read authorities of 0.29-0.39 at 6x noise)",
+        "moved more read authorities of 0.29-0.39 at 6x noise); the rate is judged against "
+        "the smallest effort of those 0.3 s (a turn still speeding up is not a weak one)",
     )
     yaw_rate_min_deg_s: float = Field(
         8.0,

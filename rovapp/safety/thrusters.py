@@ -19,7 +19,8 @@ change); the response is ``ATTITUDE`` (roll, yaw rate). On the vectored frame
   slower (against quadratic drag by sqrt(3/4) ≈ 0.87). The detector compares the steady yaw
   rate with the healthy response ``r = k · sqrt(|effort| − dead band)`` (``[safety.thrusters]``,
   calibrated on the vehicle) and judges the median *authority* (measured / expected) of the
-  last turns. Under the mission's
+  last turns. The rate lags the effort, so "expected" is the model rate of the smallest effort
+  of the last 0.3 s (a turn still speeding up is not a weak one). Under the mission's
   cruise surge (just past the T200 dead band) a dead horizontal gives almost no yaw or sway
   disturbance, so turns — the corners and the wall scan — are where it shows; which of the four
   cannot be told from yaw alone.
@@ -217,18 +218,39 @@ class ThrusterWatch:
                 f"{e['roll']:+.2f} for {self._roll_score:.1f} s",
             )
 
-    def _steady_effort(self, yaw: float, t: float) -> bool:
-        """The yaw effort stayed within ``yaw_effort_steady`` of ``yaw`` for the look-back.
+    def _look_back_efforts(self, t: float) -> list[float] | None:
+        """The yaw efforts of the look-back: the one it began with and every one since.
 
-        The model is a steady turn's: an effort that just changed (a noisy heading command, a
-        control loop that ran late on a busy host) has not produced its rate yet.
+        ``None`` while the efforts kept do not reach that far back.
         """
         older = [s for s, _ in self._yaw_efforts if s <= t - _STEADY_LOOKBACK_S + 1e-6]
         if not older:
-            return False
-        start = older[-1]  # the effort the look-back began with, and every one since
+            return None
+        start = older[-1]
+        return [e for s, e in self._yaw_efforts if s >= start]
+
+    def _expected_rate(self, yaw: float, t: float) -> float | None:
+        """The healthy model's turn rate (deg/s) for a steady ``yaw``; ``None``: no sample.
+
+        The model is a steady turn's. A yaw effort that moved by more than
+        ``yaw_effort_steady`` in the look-back (a noisy heading command, a control loop that
+        ran late on a busy host) has not produced its rate yet: no sample. Within that band
+        the rate still lags the effort, and near the dead band a small step of effort is a
+        large one of rate (0.08 -> 0.107 takes the model from 0 to 30 deg/s), so the rate is
+        judged against the *smallest* model rate of the look-back's efforts: a turn that is
+        still speeding up is never read as a weak one. An effort of the look-back in the dead
+        band or the other way makes no sample.
+        """
+        window = self._look_back_efforts(t)
+        if window is None:
+            return None
         steady = self.config.yaw_effort_steady
-        return all(abs(e - yaw) <= steady for s, e in self._yaw_efforts if s >= start)
+        if any(abs(e - yaw) > steady or e * yaw <= 0 for e in window):
+            return None
+        past = min(abs(e) for e in window) - self.config.yaw_dead_band
+        if past <= 0:
+            return None
+        return self.config.yaw_rate_gain_deg_s * math.sqrt(past)
 
     def _judge_turn(self, e: Mapping[str, float], t: float) -> None:
         c = self.config
@@ -244,18 +266,15 @@ class ThrusterWatch:
         before = [a for a in self._attitude if a[0] <= t_now - _STEADY_LOOKBACK_S + 1e-6]
         if not before or abs(math.degrees(rate - before[-1][2])) > c.yaw_steady_deg_s:
             return
-        if not self._steady_effort(yaw, t):
-            return
         if math.degrees(rate) * math.copysign(1.0, yaw) < c.yaw_rate_min_deg_s:
             # not a turn: ArduSub's rate loop has an integrator, so it holds yaw effort
             # against a steady disturbance (the T200s' weaker reverse thrust while surging)
             # or brakes a turn, without the turn the model describes (measured on SITL:
             # effort +0.11 at -2.7 deg/s); a lost horizontal slows a turn, never stops one
             return
-        past = abs(yaw) - c.yaw_dead_band
-        if past <= 0:
+        expected = self._expected_rate(yaw, t)
+        if expected is None:
             return
-        expected = c.yaw_rate_gain_deg_s * math.sqrt(past)
         self.turn_samples += 1
         authority = math.degrees(rate) * math.copysign(1.0, yaw) / expected
         self._authority.append((t, authority))

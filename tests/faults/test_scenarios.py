@@ -6,6 +6,7 @@ from typing import Any
 
 import pytest
 
+from rovapp.demo import variants
 from rovapp.demo.fault_scenarios import (
     SCENARIOS,
     ScenarioResult,
@@ -88,3 +89,36 @@ def test_the_wall_scenario_runs_the_shipped_policy(shipped_config: dict[str, Any
     assert len(keys) >= 7
     assert {k: getattr(shipped, k) for k in keys} == {k: getattr(SafetyConfig(), k) for k in keys}
     assert sc.closer_than_m == shipped.min_wall_distance_m
+
+
+#: The IT2 gains the fair comparison's study chose (bench/fair/tune-it2.toml, trial 10):
+#: they corner with yaw efforts just past the dead band, where noise makes the effort step.
+_TUNED_IT2 = {
+    "behaviours.heading.controller.ge": 0.012329753823730185,
+    "behaviours.heading.controller.gde": 0.8403354036726275,
+    "behaviours.heading.controller.gu": 0.027656145248280153,
+    "behaviours.depth.controller.ge": 0.9812108684798718,
+    "behaviours.depth.controller.gde": 78.49255834075844,
+    "behaviours.depth.controller.gu": 0.03379338464927648,
+    "behaviours.edge.controller.ge": 2.1381946199406228,
+    "behaviours.edge.controller.gde": 94.71351478866794,
+    "behaviours.edge.controller.gu": 0.30179272837257487,
+}
+
+
+async def test_a_noisy_effort_step_near_the_dead_band_is_no_thruster_fault(
+    shipped_config: dict[str, Any],
+) -> None:
+    """The fair comparison's false dead-thruster failsafe, replayed (issue 17).
+
+    Tuned IT2 gains, 3x sensor noise, seed 5007: the heading command stepped the yaw effort
+    from -0.08 (in the dead band) to -0.107 while the vehicle turned at 24 deg/s, the turn
+    was judged against the new effort's 30 deg/s and read an authority of 0.80, and the
+    median of three fell below 0.92 at 19.4 s: ``thruster_fault:horizontal`` on a healthy
+    vehicle. Judged against the smallest model rate of the look-back, no sample is taken.
+    """
+    data = variants.apply(shipped_config, _TUNED_IT2)
+    counts, summary = await false_alarm_run(data, 5007, noise=3.0, max_sim_s=60.0)
+    assert not counts, f"false alarms: {dict(counts)}"
+    assert summary["turn_samples"] >= 10  # the initial alignment turn was judged
+    assert summary["lowest_authority"] > 0.92

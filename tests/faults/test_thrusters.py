@@ -310,6 +310,33 @@ def test_the_effort_steadiness_bound_is_inclusive() -> None:
         assert watch.turn_samples == samples
 
 
+def _speeding_up(watch: ThrusterWatch, first: float, then: float, rate: float) -> None:
+    watch.offer_attitude(attitude(0.0, rate), 9.6)
+    watch.offer_servo(servo(yaw=first), 9.6)
+    watch.offer_attitude(attitude(0.0, rate), 10.0)
+    watch.offer_servo(servo(yaw=then), 10.0)
+
+
+def test_a_turn_still_speeding_up_is_judged_against_the_effort_it_began_with() -> None:
+    """The rate lags the effort: 0.13 -> 0.15 at 0.13's model rate is a healthy turn (1.0)."""
+    first = efforts(tuple(servo(yaw=0.13).values())[:6])["yaw"]
+    rate = C.yaw_rate_gain_deg_s * math.sqrt(first - C.yaw_dead_band)
+    watch = ThrusterWatch(C)
+    _speeding_up(watch, 0.13, 0.15, rate)
+    assert watch.turn_samples == 1
+    assert watch._authority[-1][1] == pytest.approx(1.0)  # against 0.15's model: 0.85
+
+
+@pytest.mark.parametrize("first", [0.08, -0.13])
+def test_a_look_back_from_the_dead_band_or_the_other_way_is_no_turn_sample(first: float) -> None:
+    """From the dead band (the fair comparison's false alarm: 0.08 -> 0.107) the model has no
+    rate to judge against; an effort the other way is a reversal, not a turn (even where a
+    loose ``yaw_effort_steady`` lets it through)."""
+    watch = ThrusterWatch(ThrusterWatchConfig(yaw_effort_steady=0.5))
+    _speeding_up(watch, first, 0.107 if first > 0 else 0.12, 24.0)
+    assert watch.turn_samples == 0
+
+
 # -- the edges of the clock and of the median (mutation survivors) -----------------------------
 def _rate() -> float:
     return C.yaw_rate_gain_deg_s * math.sqrt(0.15 - C.yaw_dead_band)
