@@ -14,7 +14,6 @@ value, and ``rovapp config show`` prints where each value came from.
 from __future__ import annotations
 
 import copy
-import re
 import tomllib
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -39,7 +38,6 @@ __all__ = [
 ]
 
 #: One key of a ``--set`` path: TOML's bare-key characters.
-_BARE_KEY = re.compile(r"[A-Za-z0-9_-]+")
 
 KeyPath = tuple[str, ...]
 
@@ -61,23 +59,29 @@ class ConfigSpec:
     directory: Path | None = None
 
 
-def parse_set(text: str) -> Layer:
-    """``KEY=VALUE`` as a layer: a dotted key path and a TOML value (else a bare string).
+def parse_set(text: str, flag: str = "--set") -> Layer:
+    """``KEY=VALUE`` as a layer: a TOML dotted key and a TOML value (else a bare string).
 
     ``app.log_level=debug`` and ``app.log_level="debug"`` both give the string ``debug``;
-    ``app.control_rate_hz=10`` an integer, ``app.control_trigger=[]`` an empty array.
+    ``app.control_rate_hz=10`` an integer, ``app.control_trigger=[]`` an empty array. The
+    key's parts are bare or quoted TOML keys: ``axes.keys."safety.wall_corner_m"=[0.3]``
+    names a key with a dot in it.
+
+    Args:
+        text: the option's value.
+        flag: the option it came with, named in the layer's source and in errors.
 
     Raises:
-        ConfigError: no ``=``, or a key path that is not dotted bare keys.
+        ConfigError: no ``=``, or a key that is not a TOML dotted key.
     """
-    source = f"--set {text}"
+    source = f"{flag} {text}"
     key, sep, raw = text.partition("=")
-    parts = key.strip().split(".")
-    if not sep or not all(_BARE_KEY.fullmatch(p) for p in parts):
+    parts = _key_parts(key) if sep else None
+    if parts is None:
         raise ConfigError(
             source,
             "expected KEY=VALUE with KEY a dotted key path of letters, digits, _ and - "
-            "(e.g. --set app.log_level=debug)",
+            f'or "quoted" parts (e.g. {flag} app.log_level=debug)',
         )
     value: Any
     try:
@@ -88,6 +92,21 @@ def parse_set(text: str) -> Layer:
     for part in reversed(parts[:-1]):
         data = {part: data}
     return Layer(source, data)
+
+
+def _key_parts(key: str) -> list[str] | None:
+    """The parts of a TOML dotted key (bare or quoted parts); ``None`` if ``key`` is not one."""
+    if not key.strip() or any(c in key for c in "\r\n"):
+        return None
+    try:  # TOML's own reading of the key, so quoting works as in a config file
+        node: Any = tomllib.loads(f"{key.strip()} = 0")
+    except tomllib.TOMLDecodeError:
+        return None
+    parts: list[str] = []
+    while isinstance(node, dict) and len(node) == 1:
+        ((part, node),) = node.items()
+        parts.append(part)
+    return parts if parts and node == 0 else None
 
 
 def drop_in_files(directory: Path) -> list[Path]:

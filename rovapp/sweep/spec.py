@@ -241,7 +241,7 @@ def load_spec(path: Path, sets: Sequence[str] = ()) -> SweepSpec:
         ConfigError: naming ``path`` (or the ``--spec-set``), the key, the bad value and the
             rule (exit status 2).
     """
-    over = [Layer(f"--spec-set {s}", parse_set(s).data) for s in sets]
+    over = [parse_set(s, "--spec-set") for s in sets]
     layered = merge_layers([Layer(str(path), read_toml(path)), *over])
     try:
         return SweepSpec.model_validate(layered.data)

@@ -84,6 +84,24 @@ def test_bad_set_syntax_is_a_config_error(text: str) -> None:
     assert info.value.file == f"--set {text}"
 
 
+@pytest.mark.parametrize(
+    ("text", "data"),
+    [
+        ('axes."safety.x"=1', {"axes": {"safety.x": 1}}),
+        ("a.'b c'.d=2", {"a": {"b c": {"d": 2}}}),
+        ('"a".b = x', {"a": {"b": "x"}}),
+    ],
+)
+def test_set_keys_may_have_quoted_parts_as_in_toml(text: str, data: object) -> None:
+    assert parse_set(text).data == data
+
+
+@pytest.mark.parametrize("text", ['a."b=1', "a.b\n=1", "a #=1", "[a]=1"])
+def test_a_set_key_that_toml_does_not_read_as_one_key_is_refused(text: str) -> None:
+    with pytest.raises(ConfigError, match=r"expected KEY=VALUE"):
+        parse_set(text, "--spec-set")
+
+
 def test_drop_ins_are_read_in_name_order_skipping_others(tmp_path: Path) -> None:
     d = tmp_path / "config.d"
     for name in ("20-b.toml", "10-a.toml", "README", ".hidden.toml", "x.toml.bak", "09.toml"):

@@ -82,6 +82,18 @@ def test_spec_set_overrides_the_file_and_is_named_in_errors(
     assert "--spec-set axes.noise=[0]: axes.noise = [0]" in err
 
 
+def test_spec_set_takes_a_quoted_config_key_as_an_axis_and_names_itself_in_errors(
+    write_spec: SpecWriter, capsys: pytest.CaptureFixture[str]
+) -> None:
+    spec_path = write_spec("[axes]\nseed = [1]\n")
+    spec = load_spec(spec_path, ['axes.keys."safety.wall_corner_m"=[0.30, 0.32]'])
+    assert spec.axes.keys["safety.wall_corner_m"] == [0.30, 0.32]
+    assert main(["sweep", str(spec_path), "-j", "1", "--spec-set", "axes seed"]) == 2
+    err = capsys.readouterr().err
+    assert "--spec-set axes seed: expected KEY=VALUE" in err
+    assert "(e.g. --spec-set app.log_level=debug)" in err  # not the config flag's --set
+
+
 def test_a_missing_base_config_is_named(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     spec = tmp_path / "s.toml"
     spec.write_text('[sweep]\nbase = ["nowhere.toml"]\nout = "o"\n', encoding="utf-8")
