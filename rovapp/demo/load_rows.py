@@ -71,10 +71,9 @@ def format_row(r: RunResult) -> str:
     for f in r.failsafes:
         kinds[f.fault] = kinds.get(f.fault, 0) + 1
     fs = ", ".join(f"{k} {n}" for k, n in sorted(kinds.items())) or "none"
-    m = r.margins
-    authority = (
-        "-" if m is None or not m.lowest_authority < float("inf") else f"{m.lowest_authority:.3f}"
-    )
+    m = None if r.margins is None else r.margins.check
+    lowest = None if m is None else m.lowest_yaw_authority
+    authority = "-" if lowest is None else f"{lowest:.3f}"
     j = r.jitter
     late = "-" if j is None else f"{j.p50_ms:.1f}/{j.p99_ms:.1f}/{j.max_ms:.0f}"
     loads = "+".join(f"{c:.2f}" for c in r.load_cpu) or "none"

@@ -35,6 +35,7 @@ from rovapp.messages import (
     MavlinkTelemetry,
     RangeReading,
     SimTruth,
+    ThrusterCheck,
 )
 from rovapp.ops.replay import RecordedMessage, read_recording
 from rovapp.safety.config import ThrusterWatchConfig
@@ -71,15 +72,12 @@ class JournalFailsafe:
 
 @dataclass(frozen=True)
 class ThrusterMargins:
-    """How close the dead-thruster detector came to firing (``ThrusterWatch``'s margins).
+    """The replayed dead-thruster detector: its margins and what it reported, if it fired.
 
-    ``lowest_authority`` is ``inf`` when no median was formed (fewer than ``yaw_samples``
-    turn samples); ``detected`` is what the replayed watch reported, if it fired.
+    ``check`` is what the supervisor publishes as ``SafetyStatus.thrusters``.
     """
 
-    turn_samples: int
-    lowest_authority: float
-    highest_roll_s: float
+    check: ThrusterCheck
     detected: tuple[str, str] | None
 
 
@@ -165,9 +163,7 @@ def replay_thrusters(
             watch.offer_attitude(msg.fields, msg.stamp)
         elif msg.name == "SERVO_OUTPUT_RAW":
             watch.offer_servo(msg.fields, msg.stamp)
-    return ThrusterMargins(
-        watch.turn_samples, watch.lowest_authority, watch.highest_roll_s, watch.fault()
-    )
+    return ThrusterMargins(watch.check(), watch.fault())
 
 
 def _quantile(ordered: Sequence[float], q: float) -> float:

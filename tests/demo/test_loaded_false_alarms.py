@@ -42,6 +42,7 @@ from rovapp.messages import (
     MavlinkTelemetry,
     RangeReading,
     SimTruth,
+    ThrusterCheck,
     Topics,
 )
 from rovapp.ops.replay import RecordedMessage
@@ -103,7 +104,9 @@ def test_a_row_has_every_column_of_the_header() -> None:
             JournalFailsafe("thruster_fault", "horizontal", "disarm", "yaw authority 0.87"),
             JournalFailsafe("wall_too_close", "port", "pause_hold", "0.40 m"),
         ],
-        margins=ThrusterMargins(14, 0.8712, 0.25, ("horizontal", "yaw authority 0.87")),
+        margins=ThrusterMargins(
+            ThrusterCheck(14, 0.8712, 0.25), ("horizontal", "yaw authority 0.87")
+        ),
         jitter=ArrivalJitter(2000, 1.24, 38.9, 212.0, 0.31, 512.0),
         watchdog_gap_s=2.61,
         load_cpu=[0.81, 0.79],
@@ -269,13 +272,12 @@ def test_the_replayed_margins_are_those_of_the_watch_fed_from_the_start_on() -> 
         else:
             direct.offer_servo(f, m.message.stamp)
     replayed = replay_thrusters(messages, C, 30.0)
-    assert replayed == ThrusterMargins(
-        direct.turn_samples, direct.lowest_authority, direct.highest_roll_s, direct.fault()
-    )
+    assert replayed == ThrusterMargins(direct.check(), direct.fault())
     assert replayed.detected is not None and replayed.detected[0] == "horizontal"
-    assert replayed.lowest_authority == pytest.approx(0.87, abs=0.01)
+    assert replayed.check.lowest_yaw_authority == pytest.approx(0.87, abs=0.01)
     # from before the START the margins would be the slow turns'
-    assert replay_thrusters(messages, C, 0.0).lowest_authority == pytest.approx(0.5, abs=0.01)
+    early = replay_thrusters(messages, C, 0.0).check.lowest_yaw_authority
+    assert early == pytest.approx(0.5, abs=0.01)
 
 
 def test_arrival_jitter_is_the_delay_beyond_the_smallest() -> None:
