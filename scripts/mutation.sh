@@ -28,7 +28,7 @@ commands|rovapp/vehicle/commands.py|tests/vehicle
 safety|rovapp/safety/supervisor.py rovapp/safety/gate.py rovapp/safety/watch.py rovapp/safety/wall.py rovapp/safety/thrusters.py rovapp/safety/config.py rovapp/safety/protocols.py rovapp/safety/__init__.py|tests/faults/test_supervisor.py tests/faults/test_supervisor_edges.py tests/faults/test_thrusters.py
 signing|rovapp/safety/signing.py|tests/security/test_signing.py tests/security/test_signing_edges.py
 arbiter|rovapp/arbiter.py|tests/navigation/test_arbiter.py tests/navigation/test_arbiter_overrides.py tests/navigation/test_arbiter_edges.py
-mission|rovapp/mission.py|tests/navigation/test_mission.py tests/navigation/test_mission_edges.py tests/navigation/test_mission_turns.py tests/navigation/test_mission_limits.py
+mission|rovapp/mission/machine.py|tests/navigation/test_mission.py tests/navigation/test_mission_edges.py tests/navigation/test_mission_turns.py tests/navigation/test_mission_limits.py
 control|rovapp/control.py|tests/navigation/test_control.py tests/navigation/test_control_edges.py tests/navigation/test_closed_loop.py
 fuzzy|rovapp/fuzzy/controllers.py|tests/navigation/test_controllers.py tests/navigation/test_controllers_edges.py tests/fuzzy
 ping|rovapp/ping_protocol.py|tests/sensors/test_ping_checksum.py tests/sensors/test_ping_framing.py tests/sensors/test_ping1d.py tests/sensors/test_ping360.py tests/sensors/test_ping_streams.py tests/fuzz/test_wire_parsers.py
