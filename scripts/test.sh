@@ -16,7 +16,8 @@ echo "== mypy --strict rovapp"; mypy --strict rovapp
 echo "== systemd unit"; bash scripts/check-systemd.sh
 echo "== pytest"
 set +e
-pytest -q --timeout=300 "$@"
+# --durations: every run says where its time went (the suite is to stay well inside CI's limit)
+pytest -q --timeout=300 --durations=15 "$@"
 status=$?
 set -e
 if [ "$status" -eq 5 ]; then
