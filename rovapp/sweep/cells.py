@@ -94,7 +94,12 @@ def expand(spec: SweepSpec, base: Base, *, spec_file: str = "<spec>") -> list[Ce
     cells = []
     for arm in arms:
         layers = base.arm_layers.get(arm.name, ()) if arm is not None else ()
-        arm_digest = _digest([[la.source, la.data] for la in layers] + [arm.set if arm else {}])
+        # The overlays as the spec names them (relative to the spec file), not as the path
+        # they were read from: the same spec run from another directory keeps its cell ids.
+        named = arm.config if arm is not None else []
+        arm_digest = _digest(
+            [[n, la.data] for n, la in zip(named, layers, strict=True)] + [arm.set if arm else {}]
+        )
         for combo in itertools.product(*values.values()):
             params = dict(zip(values, combo, strict=True))
             if arm is not None:

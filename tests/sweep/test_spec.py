@@ -94,6 +94,31 @@ def test_spec_set_takes_a_quoted_config_key_as_an_axis_and_names_itself_in_error
     assert "(e.g. --spec-set app.log_level=debug)" in err  # not the config flag's --set
 
 
+def test_cell_ids_do_not_depend_on_the_directory_the_spec_is_run_from(
+    write_spec: SpecWriter, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Resuming needs the same ids: an arm overlay is digested as the spec names it."""
+    spec_path = write_spec('[axes]\nseed = [1, 2]\n[[arms]]\nname = "a"\nconfig = ["gains.toml"]\n')
+    (spec_path.parent / "gains.toml").write_text(
+        "[behaviours.edge.controller]\ngu = 0.5\n", encoding="utf-8"
+    )
+
+    def ids(path: Path) -> list[str]:
+        spec = load_spec(path)
+        return [c.cell_id for c in expand(spec, load_base(path, spec))]
+
+    absolute = ids(spec_path)
+    monkeypatch.chdir(spec_path.parent)
+    assert ids(Path(spec_path.name)) == absolute
+    monkeypatch.chdir(spec_path.parent.parent)
+    assert ids(Path(spec_path.parent.name) / spec_path.name) == absolute
+    # ... while the overlay's values are part of the id
+    (spec_path.parent / "gains.toml").write_text(
+        "[behaviours.edge.controller]\ngu = 0.6\n", encoding="utf-8"
+    )
+    assert ids(spec_path) != absolute
+
+
 def test_a_missing_base_config_is_named(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     spec = tmp_path / "s.toml"
     spec.write_text('[sweep]\nbase = ["nowhere.toml"]\nout = "o"\n', encoding="utf-8")
