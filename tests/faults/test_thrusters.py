@@ -9,7 +9,7 @@ import pytest
 from pydantic import ValidationError
 
 from rovapp.config import ConfigError, parse_config
-from rovapp.messages import MavlinkTelemetry, SafetyStatus, Topics
+from rovapp.messages import MavlinkTelemetry, SafetyStatus, ThrusterCheck, Topics
 from rovapp.ops.encoding import builtin_topics, dumps, select_topics
 from rovapp.ops.replay import from_jsonable
 from rovapp.ops.status import format_status, status_snapshot
@@ -335,6 +335,36 @@ def test_a_look_back_from_the_dead_band_or_the_other_way_is_no_turn_sample(first
     watch = ThrusterWatch(ThrusterWatchConfig(yaw_effort_steady=0.5))
     _speeding_up(watch, first, 0.107 if first > 0 else 0.12, 24.0)
     assert watch.turn_samples == 0
+
+
+def _yaw_of(fields: dict[str, float]) -> float:
+    return efforts(tuple(fields.values())[:6])["yaw"]
+
+
+def test_a_look_back_of_exactly_its_length_is_a_turn_sample() -> None:
+    """An effort exactly 0.3 s back (on the autopilot's microsecond clock) begins the look-back."""
+    watch = ThrusterWatch(C)
+    for t in (9.7, 10.0):
+        watch.offer_attitude(attitude(0.0, _rate()) | {"time_boot_ms": 1000.0 * t}, 0.0)
+        watch.offer_servo(servo(yaw=0.15) | {"time_usec": round(1e6 * t)}, 0.0)
+    assert watch.turn_samples == 1
+
+
+def test_a_look_back_whose_smallest_effort_is_the_dead_band_itself_is_no_turn_sample() -> None:
+    """Its model rate is 0: nothing to judge against (and no division by it)."""
+    first = _yaw_of(servo(yaw=0.13))
+    watch = ThrusterWatch(ThrusterWatchConfig(yaw_dead_band=first, yaw_effort_min=0.14))
+    _speeding_up(watch, 0.13, 0.15, 24.0)
+    assert watch.turn_samples == 0
+
+
+def test_the_published_check_before_any_median() -> None:
+    """No median yet: ``None``, not ``inf``; every field in its place."""
+    watch = ThrusterWatch(C)
+    watch.offer_attitude(attitude() | {"time_boot_ms": 1000.0}, 0.0)
+    watch.offer_servo(servo(yaw=0.15), 0.0)  # no time_usec on the autopilot's clock: untimed
+    watch.highest_roll_s = 0.5
+    assert watch.check() == ThrusterCheck(0, None, 0.5, 1)
 
 
 # -- the edges of the clock and of the median (mutation survivors) -----------------------------
