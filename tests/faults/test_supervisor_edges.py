@@ -907,3 +907,39 @@ def test_sonar_beams_without_an_echo_are_no_fault() -> None:
         rig.feed(t, sonar=nan_beams)
         rig.sup.check(t)
     assert not rig.sup.events
+
+
+# -- the wall check's edges: each window and each limit at exactly its value ---------------------
+def _wall(d: float, now: float = 10.0) -> SonarScan:
+    return SonarScan(now, ANGLES, (d,) * 5, (1.0,) * 5)
+
+
+def test_a_swing_exactly_wall_turn_window_s_after_the_mission_turned_is_still_excused() -> None:
+    c = SafetyConfig(wall_hold_s=0.0)
+    watch = WallWatch(c)
+    watch.mission_turning(10.0 - c.wall_turn_window_s)
+    watch.heading(9.0, 0.0)
+    watch.heading(10.0, c.wall_turn_deg + 10.0)
+    assert watch.check(10.0, _wall(0.40), None) is None
+
+
+def test_exactly_wall_turn_window_s_after_the_corner_turn_only_wall_corner_m_counts() -> None:
+    c = SafetyConfig(wall_hold_s=0.0)
+    d = (c.wall_corner_m + c.min_wall_distance_m) / 2  # between the two limits
+    watch = WallWatch(c)
+    watch.mission_cornering(10.0 - c.wall_turn_window_s)
+    assert watch.check(10.0, _wall(d), None) is None
+    assert WallWatch(c).check(10.0, _wall(d), None) is not None  # without the corner: a fault
+
+
+def test_a_wall_at_exactly_min_wall_distance_m_starts_no_episode() -> None:
+    c = SafetyConfig(wall_hold_s=0.0)
+    assert WallWatch(c).check(10.0, _wall(c.min_wall_distance_m), None) is None
+
+
+def test_a_reading_at_exactly_the_clear_level_ends_an_episode() -> None:
+    c = SafetyConfig(wall_hold_s=0.0)
+    watch = WallWatch(c)
+    assert watch.check(10.0, _wall(0.40), None) is not None
+    clear = c.min_wall_distance_m + c.wall_clear_margin_m
+    assert watch.check(10.1, _wall(clear, 10.1), None) is None
