@@ -319,7 +319,7 @@ def _speeding_up(watch: ThrusterWatch, first: float, then: float, rate: float) -
 
 def test_a_turn_still_speeding_up_is_judged_against_the_effort_it_began_with() -> None:
     """The rate lags the effort: 0.13 -> 0.15 at 0.13's model rate is a healthy turn (1.0)."""
-    first = efforts(tuple(servo(yaw=0.13).values())[:6])["yaw"]
+    first = _yaw_of(servo(yaw=0.13))
     rate = C.yaw_rate_gain_deg_s * math.sqrt(first - C.yaw_dead_band)
     watch = ThrusterWatch(C)
     _speeding_up(watch, 0.13, 0.15, rate)
